@@ -1,0 +1,23 @@
+//! The algorithm core of v2x-coop.
+//!
+//! Everything here is pure: callers hand in vehicle states (and later paths and
+//! orders) and get results back. No DDS, no ROS, no files, no clocks. The ROS nodes
+//! and the `v2x` command line are thin shells around this crate.
+//!
+//! Pipeline (paper Section III-A):
+//! [`influence::direct_influence_matrix`] (Eq. 2) ->
+//! [`cumulative::cumulative_influence`] (Eq. 3) ->
+//! [`motif::motif_adjacency`] (Eq. 4) -> [`grouping::divide_groups`].
+//!
+//! Matrix convention everywhere: row `i` is the influencing vehicle, column `j`
+//! the influenced one.
+
+pub mod cumulative;
+pub mod error;
+pub mod grouping;
+pub mod influence;
+pub mod motif;
+pub mod scene;
+
+pub use error::{CoreError, CoreResult};
+pub use scene::{Scene, VehicleState};
