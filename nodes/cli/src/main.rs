@@ -1,1 +1,57 @@
-fn main() {}
+//! `v2x`: the command line of v2x-coop. Thin: parse, call the core, print JSON.
+//!
+//! Every failure prints one line on stderr and exits with status 2.
+
+mod io;
+mod pipeline;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "v2x", version, about = "Vehicle-infrastructure cooperative decision making")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Direct (Eq. 2), normalised and cumulative (Eq. 3) influence of a scene.
+    Influence(pipeline::InfluenceArgs),
+    /// Motif adjacency matrix (Eq. 4) of a weighted digraph `{"adj": [[...]]}`.
+    Mam(pipeline::MamArgs),
+    /// Cooperative group division of a scene.
+    Group(pipeline::GroupArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => e.exit(), // --help, --version
+        Err(e) => {
+            let text = e.to_string();
+            let first = text.lines().next().unwrap_or_default();
+            eprintln!("v2x: {first}");
+            return ExitCode::from(2);
+        }
+    };
+    let result = match &cli.command {
+        Command::Influence(args) => pipeline::influence(args),
+        Command::Mam(args) => pipeline::mam(args),
+        Command::Group(args) => pipeline::group(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("v2x: error: {}", one_line(&e));
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// The error and its causes on one line.
+fn one_line(e: &anyhow::Error) -> String {
+    e.chain().map(|c| c.to_string().replace('\n', " ")).collect::<Vec<_>>().join(": ")
+}
