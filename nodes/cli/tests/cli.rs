@@ -1,0 +1,86 @@
+//! The `v2x` command-line contract: JSON shapes, values and exit status 2 on bad input.
+
+use std::io::Write;
+use std::process::{Command, Output, Stdio};
+
+use serde_json::Value;
+
+fn v2x(args: &[&str], stdin: &str) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_v2x"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("v2x starts");
+    match child.stdin.take().expect("stdin").write_all(stdin.as_bytes()) {
+        // v2x may reject its arguments and exit before reading stdin.
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {}
+        other => other.expect("write stdin"),
+    }
+    child.wait_with_output().expect("v2x finishes")
+}
+
+fn ok_json(args: &[&str], stdin: &str) -> Value {
+    let out = v2x(args, stdin);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("stdout is JSON")
+}
+
+/// Exit status 2 and exactly one stderr line containing `needle`.
+fn fails_with(args: &[&str], stdin: &str, needle: &str) {
+    let out = v2x(args, stdin);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line, got: {err}");
+    assert!(err.contains(needle), "{err:?} lacks {needle:?}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+const SIDE: &str = r#"{"vehicles":[{"id":"i","x":0,"y":0,"vx":5,"vy":0},{"id":"j","x":10,"y":0,"vx":0,"vy":5,"turn":"left"}]}"#;
+
+#[test]
+fn influence_has_the_documented_shape_and_values() {
+    let v = ok_json(&["influence", "--input", "-"], SIDE);
+    assert_eq!(v["ids"], serde_json::json!(["i", "j"]));
+    // Hand-worked: dv = (5,-5), dx = (10,0), f0 = 0.5, sin(angle(v_j, dx)) = 1 -> 0.25.
+    assert!((v["direct"][0][1].as_f64().unwrap() - 0.25).abs() < 1e-12);
+    assert_eq!(v["direct"][1][0], 0.0);
+    assert_eq!(v["normalized"][0][1], 1.0);
+    assert_eq!(v["cumulative"][0][1], 1.0);
+}
+
+#[test]
+fn mam_of_a_two_cycle() {
+    // Ms (single edge, symmetric part) of a reciprocal pair.
+    let v = ok_json(&["mam", "--motif", "Md", "--type", "func", "--weight", "unweighted", "--input", "-"], r#"{"adj":[[0,1],[1,0]]}"#);
+    assert_eq!(v["mam"], serde_json::json!([[0.0, 1.0], [1.0, 0.0]]));
+}
+
+#[test]
+fn group_partitions_the_example_scene() {
+    let scene = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/scene_8.json")).unwrap();
+    let v = ok_json(&["group", "--input", "-"], &scene);
+    let mut members: Vec<String> =
+        v["groups"].as_array().unwrap().iter().flat_map(|g| g.as_array().unwrap()).map(|s| s.as_str().unwrap().to_owned()).collect();
+    members.sort();
+    let mut ids: Vec<String> = v["ids"].as_array().unwrap().iter().map(|s| s.as_str().unwrap().to_owned()).collect();
+    ids.sort();
+    assert_eq!(members, ids);
+    assert_eq!(v["k"].as_u64().unwrap() as usize, v["groups"].as_array().unwrap().len());
+    assert_eq!(ok_json(&["group", "--input", "-"], &scene)["groups"], v["groups"], "deterministic");
+}
+
+#[test]
+fn bad_input_is_one_line_and_exit_2() {
+    fails_with(&["influence", "--input", "-"], r#"{"vehicles":[{"id":"a","x":NaN,"y":0,"vx":0,"vy":0}]}"#, "malformed");
+    fails_with(&["influence", "--input", "-"], r#"{"vehicles":[{"id":"a","x":1e999,"y":0,"vx":0,"vy":0}]}"#, "malformed");
+    fails_with(&["influence", "--input", "-"], r#"{"vehicles":[{"id":"a","x":0,"y":0,"vx":0,"vy":0},{"id":"a","x":1,"y":0,"vx":0,"vy":0}]}"#, "duplicate vehicle id");
+    fails_with(&["group", "--input", "-"], r#"{"vehicles":[{"id":"","x":0,"y":0,"vx":0,"vy":0}]}"#, "empty vehicle id");
+    fails_with(&["mam", "--input", "-"], r#"{"adj":[[0,1],[1]]}"#, "not square");
+    fails_with(&["mam", "--input", "-"], r#"{"adj":[[0,-1],[1,0]]}"#, "negative");
+    fails_with(&["mam", "--motif", "M14", "--input", "-"], r#"{"adj":[[0]]}"#, "unknown motif");
+    fails_with(&["mam", "--weight", "median", "--input", "-"], r#"{"adj":[[0]]}"#, "weighting");
+    fails_with(&["influence", "--input", "/nonexistent/scene.json"], "", "reading");
+    fails_with(&["influence", "--input", "-"], "{not json", "malformed");
+}
