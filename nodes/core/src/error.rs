@@ -25,8 +25,6 @@ pub enum CoreError {
     UnknownMotifType(String),
     #[error("unknown weighting {0:?} (expected unweighted, mean or product)")]
     UnknownWeighting(String),
-    #[error("motif {motif} has no {kind} type (only func)")]
-    UnsupportedMotifType { motif: String, kind: String },
     #[error("{0}")]
     Invalid(String),
 }
