@@ -1,0 +1,12 @@
+//! The paper's evaluation (Section IV): a grid of methods x vehicle counts x seeds run
+//! through the node graph, one [`EpisodeRecord`] per episode, aggregated into a
+//! [`Summary`] (Table II layout) and figures in the spirit of Fig. 4 and Fig. 5.
+
+pub mod figures;
+pub mod grid;
+pub mod record;
+pub mod summary;
+
+pub use grid::{Grid, GridError, Method};
+pub use record::{EpisodeRecord, GroupRounds, PairPet};
+pub use summary::{summarize, Summary};

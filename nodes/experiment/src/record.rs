@@ -1,0 +1,83 @@
+//! One line of `episodes.jsonl`.
+
+use serde::{Deserialize, Serialize};
+
+/// Post-encroachment time of one conflicting pair at one conflict point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairPet {
+    /// The vehicle that passed first.
+    pub first: String,
+    pub second: String,
+    /// Seconds from `first` leaving the conflict zone to `second` entering it.
+    pub pet: f64,
+}
+
+/// Negotiation rounds of one group (or of the roadside unit).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GroupRounds {
+    /// Vehicles taking part.
+    pub size: usize,
+    /// Rounds: 0 for a lone vehicle, 1 for an agreement at the first try, at most 21.
+    pub rounds: u32,
+    /// `intra` (V2V) or `inter` (V2I).
+    pub level: String,
+    /// Whether the safe fallback order was used.
+    pub fallback: bool,
+}
+
+/// The outcome of one episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    pub method: String,
+    pub vehicles: usize,
+    pub seed: u64,
+    /// `None` when the episode ran to its end; otherwise why it failed. A failed
+    /// episode is never counted as safe.
+    pub failure: Option<String>,
+    pub collision: bool,
+    pub crashed_vehicles: Vec<String>,
+    pub cleared_vehicles: Vec<String>,
+    /// Smallest PET in seconds; `None` if no pair conflicted.
+    pub min_pet: Option<f64>,
+    pub pets: Vec<PairPet>,
+    /// Mean over vehicles of their mean speed, m/s (`None` if nothing ran).
+    pub mean_speed: Option<f64>,
+    /// Mean over cleared vehicles of travel time minus free-flow travel time, s.
+    pub mean_delay: Option<f64>,
+    pub rounds: Vec<GroupRounds>,
+    pub fallbacks: u32,
+    pub reasoner_calls: u32,
+    /// Simulated seconds.
+    pub sim_s: f64,
+    /// Wall-clock seconds.
+    pub wall_s: f64,
+}
+
+impl EpisodeRecord {
+    /// A record for an episode that could not be run to its end.
+    pub fn failed(method: &str, vehicles: usize, seed: u64, reason: String, wall_s: f64) -> Self {
+        Self {
+            method: method.to_owned(),
+            vehicles,
+            seed,
+            failure: Some(reason),
+            collision: false,
+            crashed_vehicles: Vec::new(),
+            cleared_vehicles: Vec::new(),
+            min_pet: None,
+            pets: Vec::new(),
+            mean_speed: None,
+            mean_delay: None,
+            rounds: Vec::new(),
+            fallbacks: 0,
+            reasoner_calls: 0,
+            sim_s: 0.0,
+            wall_s,
+        }
+    }
+
+    /// Ran to the end without a collision.
+    pub fn safe(&self) -> bool {
+        self.failure.is_none() && !self.collision
+    }
+}

@@ -1,0 +1,251 @@
+//! Aggregation of episodes into the paper's tables: per method and vehicle count, and
+//! negotiation rounds by group size (Table II).
+
+use std::collections::BTreeMap;
+use std::fmt::Write;
+
+use serde::Serialize;
+
+use crate::grid::Method;
+use crate::record::EpisodeRecord;
+
+/// Mean, minimum, maximum and count of a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Stat {
+    pub count: usize,
+    pub mean: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Stat {
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Option<Self> {
+        let mut it = values.into_iter();
+        let first = it.next()?;
+        let (mut count, mut sum, mut min, mut max) = (1usize, first, first, first);
+        for v in it {
+            count += 1;
+            sum += v;
+            min = min.min(v);
+            max = max.max(v);
+        }
+        Some(Self { count, mean: sum / count as f64, min, max })
+    }
+}
+
+/// Distribution of PETs over every conflicting pair of the completed episodes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PetStat {
+    pub pairs: usize,
+    pub min: f64,
+    pub p5: f64,
+    pub median: f64,
+    pub mean: f64,
+}
+
+impl PetStat {
+    fn of(mut pets: Vec<f64>) -> Option<Self> {
+        if pets.is_empty() {
+            return None;
+        }
+        pets.sort_by(f64::total_cmp);
+        let quantile = |q: f64| pets[((pets.len() - 1) as f64 * q).round() as usize];
+        Some(Self {
+            pairs: pets.len(),
+            min: pets[0],
+            p5: quantile(0.05),
+            median: quantile(0.5),
+            mean: pets.iter().sum::<f64>() / pets.len() as f64,
+        })
+    }
+}
+
+/// One method at one vehicle count.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Cell {
+    pub method: Method,
+    pub vehicles: usize,
+    pub episodes: usize,
+    pub failed: usize,
+    pub collisions: usize,
+    /// Collisions among the completed episodes; `None` if none completed.
+    pub collision_rate: Option<f64>,
+    /// Completed without collision, over all episodes (failed ones count as unsafe).
+    pub safe_passage_rate: f64,
+    pub pet: Option<PetStat>,
+    /// Per-episode minimum PET.
+    pub min_pet: Option<Stat>,
+    pub mean_speed: Option<Stat>,
+    pub mean_delay: Option<Stat>,
+    pub fallbacks: u32,
+    pub reasoner_calls: Option<Stat>,
+    pub wall_s: Option<Stat>,
+    pub failures: Vec<String>,
+}
+
+/// Negotiation rounds of one method for one group size (a row of Table II).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RoundsRow {
+    pub method: Method,
+    pub level: String,
+    pub group_size: usize,
+    pub rounds: Stat,
+}
+
+/// Everything `summary.json` holds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    pub cells: Vec<Cell>,
+    pub rounds: Vec<RoundsRow>,
+}
+
+/// Aggregates the episodes; cells and rows follow the order of `methods`, then counts.
+pub fn summarize(methods: &[Method], episodes: &[EpisodeRecord]) -> Summary {
+    let mut cells = Vec::new();
+    let mut rounds = Vec::new();
+    for &method in methods {
+        let of_method: Vec<&EpisodeRecord> = episodes.iter().filter(|e| e.method == method.name()).collect();
+        let mut counts: Vec<usize> = of_method.iter().map(|e| e.vehicles).collect();
+        counts.sort();
+        counts.dedup();
+        for n in counts {
+            let eps: Vec<&EpisodeRecord> = of_method.iter().copied().filter(|e| e.vehicles == n).collect();
+            cells.push(cell(method, n, &eps));
+        }
+        let mut by_size: BTreeMap<(String, usize), Vec<f64>> = BTreeMap::new();
+        for e in of_method.iter().filter(|e| e.failure.is_none()) {
+            for g in &e.rounds {
+                by_size.entry((g.level.clone(), g.size)).or_default().push(f64::from(g.rounds));
+            }
+        }
+        for ((level, group_size), values) in by_size {
+            let rounds_stat = Stat::of(values).expect("non-empty by construction");
+            rounds.push(RoundsRow { method, level, group_size, rounds: rounds_stat });
+        }
+    }
+    Summary { cells, rounds }
+}
+
+fn cell(method: Method, vehicles: usize, eps: &[&EpisodeRecord]) -> Cell {
+    let done: Vec<&EpisodeRecord> = eps.iter().copied().filter(|e| e.failure.is_none()).collect();
+    let collisions = done.iter().filter(|e| e.collision).count();
+    Cell {
+        method,
+        vehicles,
+        episodes: eps.len(),
+        failed: eps.len() - done.len(),
+        collisions,
+        collision_rate: (!done.is_empty()).then(|| collisions as f64 / done.len() as f64),
+        safe_passage_rate: eps.iter().filter(|e| e.safe()).count() as f64 / eps.len().max(1) as f64,
+        pet: PetStat::of(done.iter().flat_map(|e| e.pets.iter().map(|p| p.pet)).collect()),
+        min_pet: Stat::of(done.iter().filter_map(|e| e.min_pet)),
+        mean_speed: Stat::of(done.iter().filter_map(|e| e.mean_speed)),
+        mean_delay: Stat::of(done.iter().filter_map(|e| e.mean_delay)),
+        fallbacks: done.iter().map(|e| e.fallbacks).sum(),
+        reasoner_calls: Stat::of(done.iter().map(|e| f64::from(e.reasoner_calls))),
+        wall_s: Stat::of(eps.iter().map(|e| e.wall_s)),
+        failures: eps
+            .iter()
+            .filter_map(|e| e.failure.as_ref().map(|f| format!("seed {}: {f}", e.seed)))
+            .collect(),
+    }
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "-".to_owned(), |x| format!("{x:.digits$}"))
+}
+
+impl Summary {
+    /// `summary.md`: the safety/efficiency table and Table II.
+    pub fn markdown(&self) -> String {
+        let mut md = String::new();
+        md.push_str("## Safety and efficiency (Fig. 4)\n\n");
+        md.push_str("| method | vehicles | episodes | failed | safe passage | collision rate | min PET (s) | PET p5 / median (s) | mean speed (m/s) | mean delay (s) | fallbacks |\n");
+        md.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
+        for c in &self.cells {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {:.0}% | {} | {} | {} / {} | {} | {} | {} |",
+                c.method.label(),
+                c.vehicles,
+                c.episodes,
+                c.failed,
+                100.0 * c.safe_passage_rate,
+                c.collision_rate.map_or("-".to_owned(), |r| format!("{:.0}%", 100.0 * r)),
+                opt(c.pet.map(|p| p.min), 2),
+                opt(c.pet.map(|p| p.p5), 2),
+                opt(c.pet.map(|p| p.median), 2),
+                opt(c.mean_speed.map(|s| s.mean), 2),
+                opt(c.mean_delay.map(|s| s.mean), 2),
+                c.fallbacks,
+            );
+        }
+        md.push_str("\n## Negotiation rounds by group size (Table II)\n\n");
+        md.push_str("| method | level | group size | groups | mean | min | max |\n|---|---|---|---|---|---|---|\n");
+        for r in &self.rounds {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {:.1} | {} | {} |",
+                r.method.label(),
+                r.level,
+                r.group_size,
+                r.rounds.count,
+                r.rounds.mean,
+                r.rounds.min,
+                r.rounds.max
+            );
+        }
+        let failures: Vec<String> = self
+            .cells
+            .iter()
+            .flat_map(|c| c.failures.iter().map(move |f| format!("- {} {} vehicles, {f}", c.method.label(), c.vehicles)))
+            .collect();
+        if !failures.is_empty() {
+            md.push_str("\n## Failed episodes (never counted as safe)\n\n");
+            md.push_str(&failures.join("\n"));
+            md.push('\n');
+        }
+        md
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::{GroupRounds, PairPet};
+
+    fn episode(method: &str, n: usize, seed: u64, collision: bool, pets: &[f64]) -> EpisodeRecord {
+        let mut e = EpisodeRecord::failed(method, n, seed, String::new(), 1.0);
+        e.failure = None;
+        e.collision = collision;
+        e.pets = pets.iter().map(|&pet| PairPet { first: "a".into(), second: "b".into(), pet }).collect();
+        e.min_pet = pets.iter().copied().reduce(f64::min);
+        e.mean_speed = Some(8.0);
+        e.mean_delay = Some(1.0 + seed as f64);
+        e.rounds = vec![GroupRounds { size: 2, rounds: 1 + seed as u32, level: "intra".into(), fallback: false }];
+        e
+    }
+
+    #[test]
+    fn rates_and_rounds_agree_with_the_episodes() {
+        let mut eps = vec![
+            episode("iign", 4, 0, false, &[2.0, 3.0]),
+            episode("iign", 4, 1, true, &[0.5]),
+            episode("iign", 4, 2, false, &[]),
+        ];
+        eps.push(EpisodeRecord::failed("iign", 4, 3, "bridge timed out".into(), 9.0));
+        let s = summarize(&[Method::Iign], &eps);
+        let c = &s.cells[0];
+        assert_eq!((c.episodes, c.failed, c.collisions), (4, 1, 1));
+        assert_eq!(c.collision_rate, Some(1.0 / 3.0));
+        assert_eq!(c.safe_passage_rate, 0.5);
+        assert_eq!(c.pet.unwrap().pairs, 3);
+        assert_eq!(c.pet.unwrap().min, 0.5);
+        assert_eq!(c.mean_delay.unwrap().mean, 2.0);
+        let r = &s.rounds[0];
+        assert_eq!((r.group_size, r.rounds.count, r.rounds.min, r.rounds.max), (2, 3, 1.0, 3.0));
+        let md = s.markdown();
+        assert!(md.contains("| I&IGN | 4 | 4 | 1 | 50% | 33% |"), "{md}");
+        assert!(md.contains("seed 3: bridge timed out"));
+    }
+}
