@@ -6,6 +6,7 @@ pub mod figures;
 pub mod grid;
 pub mod record;
 pub mod summary;
+pub mod supervisor;
 
 pub use grid::{Grid, GridError, Method};
 pub use record::{EpisodeRecord, GroupRounds, PairPet};

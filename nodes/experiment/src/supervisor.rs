@@ -1,0 +1,139 @@
+//! Starting and stopping the processes of one graph: no orphans.
+//!
+//! Every child gets its own log file, dies with the supervisor (`PR_SET_PDEATHSIG`, so
+//! even a killed supervisor leaves nothing behind), and is stopped with SIGTERM, then
+//! SIGKILL after a grace period, when the supervisor is dropped.
+
+use std::fs::File;
+use std::io;
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// How long a child may take to exit after SIGTERM.
+pub const GRACE: Duration = Duration::from_secs(3);
+
+/// One process of the graph.
+pub struct Process {
+    pub name: String,
+    pub log: PathBuf,
+    child: Child,
+}
+
+impl Process {
+    /// Exit status if the process has ended.
+    pub fn try_wait(&mut self) -> io::Result<Option<ExitStatus>> {
+        self.child.try_wait()
+    }
+
+    pub fn id(&self) -> u32 {
+        self.child.id()
+    }
+}
+
+/// The set of processes of one graph.
+#[derive(Default)]
+pub struct Supervisor {
+    processes: Vec<Process>,
+}
+
+impl Supervisor {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Starts `program args` with stdout and stderr in `log_dir/name.log`.
+    pub fn spawn(&mut self, name: &str, program: &Path, args: &[String], env: &[(String, String)], log_dir: &Path) -> io::Result<usize> {
+        let log = log_dir.join(format!("{name}.log"));
+        let out = File::create(&log)?;
+        let err = out.try_clone()?;
+        let mut command = Command::new(program);
+        command.args(args).stdin(Stdio::null()).stdout(out).stderr(err);
+        for (k, v) in env {
+            command.env(k, v);
+        }
+        // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec.
+        unsafe {
+            command.pre_exec(|| {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                    return Err(io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+        let child = command.spawn().map_err(|e| io::Error::new(e.kind(), format!("starting {}: {e}", program.display())))?;
+        self.processes.push(Process { name: name.to_owned(), log, child });
+        Ok(self.processes.len() - 1)
+    }
+
+    pub fn process(&mut self, index: usize) -> &mut Process {
+        &mut self.processes[index]
+    }
+
+    /// The first process other than `except` that has exited, with its status.
+    pub fn first_exited(&mut self, except: usize) -> io::Result<Option<(String, ExitStatus)>> {
+        for (i, p) in self.processes.iter_mut().enumerate() {
+            if i != except {
+                if let Some(status) = p.child.try_wait()? {
+                    return Ok(Some((p.name.clone(), status)));
+                }
+            }
+        }
+        Ok(None)
+    }
+
+    /// SIGTERM to every live process, SIGKILL to those still alive after [`GRACE`].
+    pub fn stop_all(&mut self) {
+        for p in &mut self.processes {
+            if matches!(p.child.try_wait(), Ok(None)) {
+                // SAFETY: plain kill(2) on a child we own and have not reaped.
+                unsafe { libc::kill(p.child.id() as libc::pid_t, libc::SIGTERM) };
+            }
+        }
+        let deadline = Instant::now() + GRACE;
+        for p in &mut self.processes {
+            while matches!(p.child.try_wait(), Ok(None)) && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            if matches!(p.child.try_wait(), Ok(None)) {
+                let _ = p.child.kill(); // already dead is fine; we reap below
+            }
+            let _ = p.child.wait();
+        }
+        self.processes.clear();
+    }
+}
+
+impl Drop for Supervisor {
+    fn drop(&mut self) {
+        self.stop_all();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stops_children_and_reports_exits() {
+        let dir = std::env::temp_dir().join(format!("v2x-supervisor-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut s = Supervisor::new();
+        let sleeper = s.spawn("sleeper", Path::new("/bin/sleep"), &["30".into()], &[], &dir).unwrap();
+        s.spawn("quick", Path::new("/bin/sh"), &["-c".into(), "echo hi; exit 3".into()], &[], &dir).unwrap();
+        let pid = s.process(sleeper).id();
+        let exited = loop {
+            if let Some(e) = s.first_exited(sleeper).unwrap() {
+                break e;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        assert_eq!((exited.0.as_str(), exited.1.code()), ("quick", Some(3)));
+        assert_eq!(std::fs::read_to_string(dir.join("quick.log")).unwrap(), "hi\n");
+        drop(s);
+        // The sleeper is gone (kill(pid, 0) fails with ESRCH once reaped).
+        assert_ne!(unsafe { libc::kill(pid as libc::pid_t, 0) }, 0);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
