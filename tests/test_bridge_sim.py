@@ -45,7 +45,7 @@ def one(entry, turn, d0=40.0, kmh=30.0, **kw):
 @pytest.mark.parametrize("n", [1, 2, 4, 8, 12])
 def test_exactly_n_vehicles(n):
     env = CavIntersectionEnv(SimConfig(n_vehicles=n, seed=3))
-    assert env.live_ids == list(range(n))
+    assert env.live_ids == [f"cav{i}" for i in range(n)]
     assert len(env.road.vehicles) == n
     env.step({i: 0.0 for i in env.live_ids})
     assert len(env.road.vehicles) == n  # no traffic spawned by step()
@@ -101,30 +101,29 @@ def test_vehicle_turns_along_its_route_and_clears(entry, turn):
     poly = next(p for p in env.route_polylines() if p.entry == entry and p.turn == turn)
     pts = np.column_stack([poly.xs, poly.ys])
     states = run(env)
-    assert env.done_reason == "all_cleared" and env.cleared == [0]
+    assert env.done_reason == "all_cleared" and env.cleared == ["cav0"]
     track = [s[0] for s in states if s]
     # The stock lateral controller cuts corners a little, but the 2 m wide vehicle's
     # centre stays within 1 m of the route's centre line: inside its 4 m lane.
     worst = max(distance_to_polyline(pts, st.x, st.y) for st in track)
     assert worst < 1.0
     assert [st.segment for st in track][-1] == 2
-    # At the end it drives away from the centre along its exit approach: approach k
-    # lies at +y, -x, -y, +x for k = 0..3 (highway-env's y axis points down on screen,
-    # so +y is "south").
+    # At the end it drives away from the centre along its exit approach, in the map
+    # frame (x east, y north): approach k = 0..3 lies south, west, north, east.
     last = track[-1]
-    away = math.radians([90, 180, 270, 0][exit_of(entry, turn)])
+    away = math.radians([270, 180, 90, 0][exit_of(entry, turn)])
     assert math.cos(last.heading - away) > 0.99
     assert last.x * math.cos(away) + last.y * math.sin(away) > BOX_HALF_WIDTH + 20.0
-    rec = env.records[0]
+    rec = env.records["cav0"]
     assert rec.box_enter_t < rec.box_exit_t < rec.cleared_t
 
 
 def test_removal_after_exit():
     env = one(0, "straight", clear_distance=20.0)
     states = run(env)
-    assert env.live_ids == [] and env.cleared == [0]
+    assert env.live_ids == [] and env.cleared == ["cav0"]
     before = states[-2][0]
-    poly = next(p for p in env.route_polylines() if p.id == "0S")
+    poly = next(p for p in env.route_polylines() if p.id == "s:straight")
     assert before.s < poly.box_exit_s + 20.0 <= before.s + before.speed * 0.1 + 1e-6
     with pytest.raises(SimError, match="over"):
         env.step({})
@@ -134,14 +133,14 @@ def test_hard_braking_never_reverses_and_speed_is_capped():
     env = one(1, "left")
     speeds, s_values = [], []
     for _ in range(40):
-        out, *_ = env.step({0: -100.0})
+        out, *_ = env.step({"cav0": -100.0})
         speeds.append(out[0].speed)
         s_values.append(out[0].s)
     assert min(speeds) == 0.0 and speeds[-1] == 0.0
     assert all(b >= a - 1e-9 for a, b in zip(s_values, s_values[1:]))  # never backwards
     assert out[0].acceleration == 0.0  # at rest the clamp leaves nothing to brake
     for _ in range(60):
-        out, *_ = env.step({0: 100.0})
+        out, *_ = env.step({"cav0": 100.0})
         assert out[0].speed <= 10.0 + 1e-9
     assert out[0].speed == pytest.approx(10.0)
 
@@ -151,8 +150,8 @@ def test_crash_between_crossing_vehicles_is_detected():
     env = CavIntersectionEnv(SimConfig(n_vehicles=2, spawns=spawns, stop_on_crash=True))
     run(env)
     assert env.done_reason == "crash"
-    assert [c.vehicles for c in env.crashes] == [(0, 1)]
-    assert env.crashed_ids() == [0, 1]
+    assert [c.vehicles for c in env.crashes] == [("cav0", "cav1")]
+    assert env.crashed_ids() == ["cav0", "cav1"]
     t = env.crashes[0].t
     assert 40.0 / 8.4 < t < 60.0 / 8.4  # in the box, not at the start
     assert all(st.crashed for st in env.vehicle_states())
@@ -168,11 +167,11 @@ def test_vehicles_on_separate_routes_do_not_crash():
 def test_bad_commands_are_errors():
     env = CavIntersectionEnv(SimConfig(n_vehicles=2, seed=0))
     with pytest.raises(SimError, match="missing"):
-        env.step({0: 0.0})
+        env.step({"cav0": 0.0})
     with pytest.raises(SimError, match="unknown"):
-        env.step({0: 0.0, 1: 0.0, 7: 0.0})
+        env.step({"cav0": 0.0, "cav1": 0.0, "cav7": 0.0})
     with pytest.raises(SimError, match="non-finite"):
-        env.step({0: 0.0, 1: float("nan")})
+        env.step({"cav0": 0.0, "cav1": float("nan")})
     with pytest.raises(SimError):
         SimConfig(n_vehicles=0).validate()
 
@@ -206,7 +205,7 @@ def test_idm_mode_runs_without_commands_and_keeps_idm_class_constants():
     before = (IDMVehicle.DISTANCE_WANTED, IDMVehicle.COMFORT_ACC_MAX, IDMVehicle.COMFORT_ACC_MIN)
     env = CavIntersectionEnv(SimConfig(n_vehicles=2, seed=0, mode="idm"))
     with pytest.raises(SimError, match="no commands"):
-        env.step({0: 1.0})
+        env.step({"cav0": 1.0})
     while not env.done:
         env.step()
     assert env.done_reason == "all_cleared"
@@ -223,3 +222,12 @@ def test_rgb_frames_are_rendered_offscreen(tmp_path):
     assert frame.shape == (600, 600, 3) and len(np.unique(frame.reshape(-1, 3), axis=0)) > 3
     env.save_gif(str(tmp_path / "ep.gif"), every=1)
     assert (tmp_path / "ep.gif").read_bytes()[:6] == b"GIF89a"
+
+
+def test_map_frame_is_y_north_with_right_hand_traffic():
+    env = one(0, "straight")  # from the south, northbound
+    st = env.vehicle_states()[0]
+    assert st.y < -BOX_HALF_WIDTH and st.x == pytest.approx(2.0)  # east half of the road
+    assert st.heading == pytest.approx(math.pi / 2)
+    assert st.vx == pytest.approx(0.0, abs=1e-9) and st.vy == pytest.approx(st.speed)
+    assert st.route_id == "s:straight" and st.lane_id == "o0:ir0:0"

@@ -7,6 +7,13 @@ paper's Table I says and follow their routes laterally; in ``cav`` mode their
 longitudinal acceleration is set from outside every policy step, in ``idm`` mode they
 are highway-env's stock IDM vehicles under the intersection's yield rule.
 
+Frame: everything this module returns (states, trajectories, route polylines) is in
+the "map" frame of REP-103: origin at the centre, x east, y north, headings
+counter-clockwise from +x. highway-env's own y axis points down the screen, so its y and
+headings are negated at this boundary; approach k = 0, 1, 2, 3 then lies south, west,
+north, east, and traffic keeps right. Vehicle ids are ``"cav0"``, ``"cav1"``, ... in
+spawn order; route ids are ``"s:left"``, ``"w:straight"``, ... (entry and turn).
+
 Timing: the policy (command) step is ``1 / policy_frequency`` (10 Hz, 0.1 s); each
 policy step integrates ``simulation_frequency / policy_frequency`` substeps of the
 bicycle model (20 Hz, 0.05 s) with the command held constant. Collisions are checked
@@ -58,10 +65,19 @@ def exit_of(entry: int, turn: str) -> int:
     return (entry + _EXIT_OFFSET[turn]) % 4
 
 
+APPROACH_NAMES = ("s", "w", "n", "e")
+"""Approach k = 0..3 lies south, west, north, east of the centre."""
+
+
 def route_id(entry: int, turn: str) -> str:
-    """Route name: entry digit and turn initial, e.g. ``"0L"``, ``"2S"``, ``"3R"``."""
+    """Route name: entry approach letter and turn, e.g. ``"s:left"``, ``"e:right"``."""
     exit_of(entry, turn)
-    return f"{entry}{turn[0].upper()}"
+    return f"{APPROACH_NAMES[entry]}:{turn}"
+
+
+def vehicle_id(index: int) -> str:
+    """Id of the ``index``-th spawned vehicle: ``"cav0"``, ``"cav1"``, ..."""
+    return f"cav{index}"
 
 
 def route_lanes(entry: int, turn: str) -> list[LaneIndex]:
@@ -177,13 +193,14 @@ class RoutePolyline:
 
 @dataclass(frozen=True)
 class VehicleState:
-    """One vehicle at one instant. ``s`` is the distance along its route from the start
-    of its approach lane; ``s - stop_line_s`` is negative before the stop line."""
+    """One vehicle at one instant, in the map frame. ``s`` is the distance along its
+    route from the start of its approach lane; ``s - stop_line_s`` is negative before
+    the stop line."""
 
-    id: int
+    id: str
     x: float
     y: float
-    heading: float  # [rad], wrapped to [-pi, pi)
+    heading: float  # [rad], counter-clockwise from +x, in (-pi, pi]
     vx: float
     vy: float
     speed: float
@@ -191,7 +208,7 @@ class VehicleState:
     route_id: str
     entry: int
     turn: Turn
-    lane: tuple[str, str, int]  # route segment being followed
+    lane_id: str  # route segment being followed, "from:to:index", e.g. "o0:ir0:0"
     segment: int  # 0 approach, 1 inside the box, 2 exit
     s: float
     crashed: bool
@@ -201,7 +218,7 @@ class VehicleState:
 class VehicleRecord:
     """What happened to one vehicle during the episode."""
 
-    id: int
+    id: str
     entry: int
     turn: Turn
     route_id: str
@@ -219,7 +236,7 @@ class VehicleRecord:
 @dataclass(frozen=True)
 class Crash:
     t: float
-    vehicles: tuple[int, int]
+    vehicles: tuple[str, str]
 
 
 class _NoObservation(ObservationType):
@@ -235,14 +252,14 @@ class _NoObservation(ObservationType):
 class _RouteMixin:
     """Bookkeeping shared by both vehicle kinds: id, route and arc length."""
 
-    vid: int
+    vid: str
     spawn: Spawn
     route_offsets: list[float]
     lanes: list[LaneIndex]
 
-    def _init_route(self, vid: int, spawn: Spawn) -> None:
+    def _init_route(self, vid: str, spawn: Spawn) -> None:
         self.vid = vid
-        self.contacts: set[int] = set()
+        self.contacts: set[str] = set()
         self.spawn = spawn
         self.lanes = route_lanes(spawn.entry, spawn.turn)
         self.route = list(self.lanes)
@@ -278,7 +295,7 @@ class CavVehicle(_RouteMixin, ControlledVehicle):
     The command is clamped to ``acc_limits``, then so that one substep of length ``dt``
     neither reverses the vehicle nor pushes it above ``max_speed``."""
 
-    def __init__(self, road: Road, vid: int, spawn: Spawn, cfg: SimConfig):
+    def __init__(self, road: Road, vid: str, spawn: Spawn, cfg: SimConfig):
         lane = road.network.get_lane(route_lanes(spawn.entry, spawn.turn)[0])
         s0 = lane.length - spawn.distance_to_stop_line
         super().__init__(road, lane.position(s0, 0.0), lane.heading_at(s0), spawn.speed)
@@ -310,7 +327,7 @@ class IntersectionIdmVehicle(_RouteMixin, IDMVehicle):
     COMFORT_ACC_MAX = 6.0
     COMFORT_ACC_MIN = -3.0
 
-    def __init__(self, road: Road, vid: int, spawn: Spawn, cfg: SimConfig):
+    def __init__(self, road: Road, vid: str, spawn: Spawn, cfg: SimConfig):
         lane = road.network.get_lane(route_lanes(spawn.entry, spawn.turn)[0])
         s0 = lane.length - spawn.distance_to_stop_line
         super().__init__(road, lane.position(s0, 0.0), lane.heading_at(s0), spawn.speed)
@@ -324,10 +341,10 @@ class IntersectionIdmVehicle(_RouteMixin, IDMVehicle):
 def _state_of(v: CavVehicle | IntersectionIdmVehicle) -> VehicleState:
     vel = v.velocity
     return VehicleState(
-        id=v.vid, x=float(v.position[0]), y=float(v.position[1]),
-        heading=float(utils.wrap_to_pi(v.heading)), vx=float(vel[0]), vy=float(vel[1]),
+        id=v.vid, x=float(v.position[0]), y=-float(v.position[1]),
+        heading=-float(utils.wrap_to_pi(v.heading)), vx=float(vel[0]), vy=-float(vel[1]),
         speed=float(v.speed), acceleration=float(v.applied), route_id=v.spawn.route_id,
-        entry=v.spawn.entry, turn=v.spawn.turn, lane=tuple(v.target_lane_index),
+        entry=v.spawn.entry, turn=v.spawn.turn, lane_id=":".join(map(str, v.target_lane_index)),
         segment=v.segment, s=float(v.route_s), crashed=bool(v.crashed))
 
 
@@ -353,7 +370,7 @@ class CavIntersectionEnv(IntersectionEnv):
         self.frames: list[np.ndarray] = []
         self.records: dict[int, VehicleRecord] = {}
         self.crashes: list[Crash] = []
-        self.cleared: list[int] = []
+        self.cleared: list[str] = []
         self.policy_steps = 0
         self.done_reason: str | None = None
         super().__init__(
@@ -395,7 +412,7 @@ class CavIntersectionEnv(IntersectionEnv):
         spawns = list(cfg.spawns) if cfg.spawns is not None else sample_spawns(
             n_vehicles, rng, cfg.d0_range, cfg.v0_range_kmh, cfg.min_gap)
         kind = CavVehicle if cfg.mode == "cav" else IntersectionIdmVehicle
-        self.road.vehicles = [kind(self.road, i, sp, cfg) for i, sp in enumerate(spawns)]
+        self.road.vehicles = [kind(self.road, vehicle_id(i), sp, cfg) for i, sp in enumerate(spawns)]
         self.controlled_vehicles = list(self.road.vehicles)
         self.records = {
             v.vid: VehicleRecord(v.vid, sp.entry, sp.turn, sp.route_id, sp.distance_to_stop_line, sp.speed)
@@ -418,8 +435,8 @@ class CavIntersectionEnv(IntersectionEnv):
 
     # --- public API ----------------------------------------------------------------
     @property
-    def live_ids(self) -> list[int]:
-        """Ids of the vehicles still on the road, in id order."""
+    def live_ids(self) -> list[str]:
+        """Ids of the vehicles still on the road, in spawn order."""
         return [v.vid for v in self.road.vehicles]
 
     @property
@@ -430,10 +447,10 @@ class CavIntersectionEnv(IntersectionEnv):
     def done(self, value: bool) -> None:  # AbstractEnv assigns it; the reason rules
         pass
 
-    def crashed_ids(self) -> list[int]:
+    def crashed_ids(self) -> list[str]:
         return sorted(r.id for r in self.records.values() if r.crash_t is not None)
 
-    def step(self, action: Mapping[int, float] | None = None):
+    def step(self, action: Mapping[str, float] | None = None):
         """Advances one policy step. In ``cav`` mode ``action`` maps every live vehicle
         id to its acceleration [m/s^2]; in ``idm`` mode it must be empty or None."""
         if self.done:
@@ -459,7 +476,7 @@ class CavIntersectionEnv(IntersectionEnv):
         return states, 0.0, self._is_terminated(), self._is_truncated(), self._info(states)
 
     def vehicle_states(self) -> list[VehicleState]:
-        """States of the vehicles on the road, in id order."""
+        """States of the vehicles on the road, in spawn order."""
         return [_state_of(v) for v in self.road.vehicles]
 
     def route_polylines(self, spacing: float = 1.0) -> list[RoutePolyline]:
@@ -502,7 +519,7 @@ class CavIntersectionEnv(IntersectionEnv):
         }
 
     # --- internals -------------------------------------------------------------------
-    def _apply(self, action: Mapping[int, float]) -> None:
+    def _apply(self, action: Mapping[str, float]) -> None:
         live = {v.vid: v for v in self.road.vehicles}
         if self.cfg.mode == "idm":
             if action:
@@ -578,7 +595,7 @@ class CavIntersectionEnv(IntersectionEnv):
                 s = lane.length * i / n
                 p = lane.position(s, 0.0)
                 xs.append(round(float(p[0]), 4))
-                ys.append(round(float(p[1]), 4))
+                ys.append(round(-float(p[1]), 4))  # map frame: y north
                 ss.append(round(base + s, 4))
             base += lane.length
         return RoutePolyline(route_id(entry, turn), entry, turn, exit_of(entry, turn),
