@@ -1,0 +1,326 @@
+"""The rclpy node that runs the intersection simulation for the v2x graph.
+
+Per step it publishes ``/clock``, the vehicle states and the episode status; the map is
+published once (transient local). In ``cav`` mode it applies the action planner's
+acceleration commands.
+
+Lock-step (default): after publishing the states of step k the bridge waits until every
+driving vehicle has a command answering step k, then advances. If they do not all arrive
+within ``--step-timeout`` wall seconds, the missing vehicles get their previous command
+(``--on-missing hold``) or ``--brake`` (``brake``), the step is counted as a timeout,
+and after ``--max-timeouts`` consecutive timeouts the episode is aborted
+(``planner_timeout``). Real-time (``--sync realtime``): the simulation advances every
+``dt / realtime_factor`` wall seconds with the latest command of each vehicle.
+
+The bridge keeps wall time, not ``/clock``, for itself; every stamp it writes is
+simulation time (seconds since the episode start).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import signal
+import sys
+import time
+from dataclasses import asdict, dataclass
+from typing import Literal
+
+from . import topics
+from .commands import CommandBuffer
+from .sim import CavIntersectionEnv, SimConfig, SimError
+
+log = logging.getLogger("v2x_bridge")
+
+EXIT_OK = 0
+EXIT_ABORTED = 1
+EXIT_USAGE = 2
+
+
+@dataclass(frozen=True)
+class BridgeOptions:
+    sync: Literal["lockstep", "realtime"] = "lockstep"
+    step_timeout: float = 5.0  # [s wall] wait for one step's commands
+    max_timeouts: int = 20  # consecutive timed-out steps before aborting
+    on_missing: Literal["hold", "brake"] = "hold"
+    brake: float = -3.0  # [m/s^2] default command
+    realtime_factor: float = 1.0
+    max_steps: int | None = None
+    wait_for_planner: float = 15.0  # [s wall] discovery of the planner before step 0
+    linger: float = 0.5  # [s wall] keep serving after the end so late messages arrive
+    gif: str | None = None
+
+    def validate(self) -> None:
+        if self.sync not in ("lockstep", "realtime"):
+            raise SimError(f"sync must be lockstep or realtime, got {self.sync!r}")
+        for name in ("step_timeout", "realtime_factor"):
+            if not getattr(self, name) > 0:
+                raise SimError(f"{name} must be > 0")
+        if self.max_timeouts < 1:
+            raise SimError("max_timeouts must be >= 1")
+        if self.max_steps is not None and self.max_steps < 0:
+            raise SimError("max_steps must be >= 0")
+        if self.wait_for_planner < 0 or self.linger < 0:
+            raise SimError("wait_for_planner and linger must be >= 0")
+
+
+def _stats(xs: list[float]) -> dict:
+    if not xs:
+        return {"n": 0}
+    s = sorted(xs)
+    pick = lambda q: s[min(len(s) - 1, int(q * len(s)))]
+    return {"n": len(s), "mean": sum(s) / len(s), "p50": pick(0.5), "p95": pick(0.95), "max": s[-1]}
+
+
+class Bridge:
+    """Owns the rclpy node, the simulation and the command buffer of one episode."""
+
+    def __init__(self, sim_cfg: SimConfig, opts: BridgeOptions, domain_id: int | None = None):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+        from rosgraph_msgs.msg import Clock
+        from v2x_msgs.msg import AccelerationCommandArray, EpisodeStatus, IntersectionMap, VehicleStateArray
+
+        from . import convert
+
+        sim_cfg.validate()
+        opts.validate()
+        self.cfg, self.opts, self.convert = sim_cfg, opts, convert
+        self.env = CavIntersectionEnv(sim_cfg, render_mode="rgb_array" if opts.gif else None)
+        if opts.gif:
+            self.env.start_recording()
+        self.buffer = CommandBuffer(lockstep=opts.sync == "lockstep", on_missing=opts.on_missing,
+                                    brake=opts.brake)
+        self.stop_reason: str | None = None
+        self.timeouts = 0
+        self.consecutive_timeouts = 0
+        self.step_wall: list[float] = []
+        self.wait_wall: list[float] = []
+        self.messages_in = 0
+
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(topics.NODE_NAME, context=self.context)
+        for name, value in (("vehicles", sim_cfg.n_vehicles), ("seed", sim_cfg.seed),
+                            ("mode", sim_cfg.mode), ("sync", opts.sync),
+                            ("step_timeout", opts.step_timeout), ("dt", sim_cfg.dt)):
+            self.node.declare_parameter(name, value)
+        self.logger = self.node.get_logger()
+        q = topics.qos
+        self.pub_clock = self.node.create_publisher(Clock, topics.CLOCK, q(topics.CLOCK))
+        self.pub_map = self.node.create_publisher(IntersectionMap, topics.MAP, q(topics.MAP))
+        self.pub_states = self.node.create_publisher(VehicleStateArray, topics.VEHICLE_STATES,
+                                                     q(topics.VEHICLE_STATES))
+        self.pub_status = self.node.create_publisher(EpisodeStatus, topics.EPISODE_STATUS,
+                                                     q(topics.EPISODE_STATUS))
+        self.sub_cmd = self.node.create_subscription(
+            AccelerationCommandArray, topics.ACCELERATION_COMMANDS, self._on_commands,
+            q(topics.ACCELERATION_COMMANDS))
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    # --- callbacks ---------------------------------------------------------------------
+    def _driving(self) -> list[str]:
+        return [s.id for s in self.env.vehicle_states() if not s.crashed]
+
+    def _on_commands(self, msg) -> None:
+        self.messages_in += 1
+        if self.cfg.mode == "idm":
+            self.buffer.ignored["idm_mode"] += len(msg.commands)
+            return
+        step, cmds = self.convert.commands_of(msg)
+        for problem in self.buffer.offer(step, cmds, self._driving()):
+            self.logger.warning(f"ignored: {problem}")
+
+    def request_stop(self, reason: str) -> None:
+        self.stop_reason = reason
+
+    # --- running -----------------------------------------------------------------------
+    def _spin_until(self, deadline: float, done=lambda: False) -> None:
+        while not done() and self.stop_reason is None:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return
+            self.executor.spin_once(timeout_sec=min(left, 0.05))
+
+    def _wait_for_planner(self) -> bool:
+        """Waits for a states subscriber and a command publisher (cav mode only)."""
+        if self.cfg.mode == "idm":
+            return True
+        deadline = time.monotonic() + self.opts.wait_for_planner
+        ready = lambda: (self.pub_states.get_subscription_count() > 0
+                         and self.node.count_publishers(topics.ACCELERATION_COMMANDS) > 0)
+        self._spin_until(deadline, ready)
+        if not ready():
+            return False
+        self._spin_until(time.monotonic() + 0.2)  # let the reverse match settle
+        return True
+
+    def _publish_step(self, reason: str | None) -> None:
+        env, c = self.env, self.convert
+        t = env.time
+        self.pub_clock.publish(c.clock_msg(t))
+        self.pub_states.publish(c.states_msg(env.vehicle_states(), env.policy_steps, t))
+        self.pub_status.publish(c.status_msg(env.policy_steps, t, self.cfg.seed, env.crashed_ids(),
+                                             env.cleared, reason))
+
+    def _end_reason(self) -> str | None:
+        if self.stop_reason is not None:
+            return self.stop_reason
+        if self.env.done_reason is not None:
+            return self.env.done_reason
+        if self.opts.max_steps is not None and self.env.policy_steps >= self.opts.max_steps:
+            return "max_steps"
+        return None
+
+    def _commands_for_step(self) -> dict[str, float] | None:
+        if self.cfg.mode == "idm":
+            return None
+        driving = self._driving()
+        crashed = [v for v in self.env.live_ids if v not in driving]
+        if self.opts.sync == "lockstep":
+            t0 = time.monotonic()
+            self._spin_until(t0 + self.opts.step_timeout, lambda: self.buffer.complete(driving))
+            self.wait_wall.append(time.monotonic() - t0)
+            if self.stop_reason is not None:
+                return None
+            if not self.buffer.complete(driving):
+                self.timeouts += 1
+                self.consecutive_timeouts += 1
+                self.logger.warning(
+                    f"step {self.env.policy_steps}: no command for {self.buffer.missing(driving)} "
+                    f"after {self.opts.step_timeout} s; using {self.opts.on_missing}")
+                if self.consecutive_timeouts >= self.opts.max_timeouts:
+                    self.request_stop("planner_timeout")
+                    return None
+            else:
+                self.consecutive_timeouts = 0
+        return self.buffer.take(driving, crashed)
+
+    def run(self) -> dict:
+        """Runs the episode and returns its summary."""
+        wall0 = time.monotonic()
+        self.pub_map.publish(self.convert.map_msg(self.env.route_polylines(), 0.0))
+        if not self._wait_for_planner():
+            self.request_stop("no_planner")
+            self.logger.error(f"no planner on {topics.ACCELERATION_COMMANDS} after "
+                              f"{self.opts.wait_for_planner} s")
+        period = self.cfg.dt / self.opts.realtime_factor
+        next_tick = time.monotonic()
+        while True:
+            reason = self._end_reason()
+            self._publish_step(reason)
+            if reason is not None:
+                break
+            t_step = time.monotonic()
+            if self.opts.sync == "realtime":
+                next_tick += period
+                self._spin_until(next_tick)
+            commands = self._commands_for_step()
+            if self.stop_reason is not None:
+                continue
+            self.env.step(commands)
+            self.step_wall.append(time.monotonic() - t_step)
+        self._spin_until(time.monotonic() + self.opts.linger)
+        if self.opts.gif:
+            self.env.save_gif(self.opts.gif)
+        return self.summary(reason, time.monotonic() - wall0)
+
+    def summary(self, reason: str, wall_s: float) -> dict:
+        out = self.env.summary()
+        out["end_reason"] = reason
+        out["routes"] = [asdict(r) for r in self.env.route_polylines()]
+        out["bridge"] = {
+            "options": asdict(self.opts),
+            "wall_s": wall_s,
+            "timeouts": self.timeouts,
+            "defaulted_commands": self.buffer.defaulted,
+            "ignored_commands": dict(self.buffer.ignored),
+            "command_messages": self.messages_in,
+            "step_wall_s": _stats(self.step_wall),
+            "command_wait_s": _stats(self.wait_wall),
+        }
+        return out
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        if self.context.ok():
+            self._rclpy.shutdown(context=self.context)
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="v2x-bridge", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--vehicles", type=int, required=True, help="number of vehicles N")
+    p.add_argument("--seed", type=int, default=0, help="episode seed (spawns)")
+    p.add_argument("--mode", choices=("cav", "idm"), default="cav",
+                   help="cav: planner's commands; idm: stock IDM vehicles, no commands")
+    p.add_argument("--sync", choices=("lockstep", "realtime"), default="lockstep")
+    p.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: ROS_DOMAIN_ID)")
+    p.add_argument("--max-steps", type=int, default=None, help="cap on policy steps")
+    p.add_argument("--time-limit", type=float, default=40.0, help="episode time limit [s sim]")
+    p.add_argument("--stop-on-crash", action="store_true", help="end the episode at the first crash")
+    p.add_argument("--step-timeout", type=float, default=5.0, help="lock-step wait for commands [s wall]")
+    p.add_argument("--max-timeouts", type=int, default=20,
+                   help="consecutive timed-out steps before aborting")
+    p.add_argument("--on-missing", choices=("hold", "brake"), default="hold",
+                   help="command for a vehicle whose command did not arrive")
+    p.add_argument("--brake", type=float, default=-3.0, help="default braking command [m/s^2]")
+    p.add_argument("--realtime-factor", type=float, default=1.0, help="sim seconds per wall second")
+    p.add_argument("--wait-for-planner", type=float, default=15.0,
+                   help="wall seconds to wait for the planner to appear (cav mode)")
+    p.add_argument("--linger", type=float, default=0.5, help="wall seconds to keep serving at the end")
+    p.add_argument("--out", default=None, help="write the episode summary JSON here")
+    p.add_argument("--gif", default=None, help="render the episode to this animated GIF")
+    p.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"))
+    return p.parse_args(argv)
+
+
+def _write_json(path: str, data: dict) -> None:
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as f:
+        json.dump(data, f, separators=(",", ":"))
+    os.replace(tmp, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    logging.basicConfig(level=args.log_level.upper(), format="[v2x-bridge] %(levelname)s %(message)s")
+    domain = args.domain_id
+    if domain is None and os.environ.get("ROS_DOMAIN_ID"):
+        domain = int(os.environ["ROS_DOMAIN_ID"])
+    try:
+        sim_cfg = SimConfig(n_vehicles=args.vehicles, seed=args.seed, mode=args.mode,
+                            time_limit=args.time_limit, stop_on_crash=args.stop_on_crash)
+        opts = BridgeOptions(sync=args.sync, step_timeout=args.step_timeout,
+                             max_timeouts=args.max_timeouts, on_missing=args.on_missing,
+                             brake=args.brake, realtime_factor=args.realtime_factor,
+                             max_steps=args.max_steps, wait_for_planner=args.wait_for_planner,
+                             linger=args.linger, gif=args.gif)
+        bridge = Bridge(sim_cfg, opts, domain_id=domain)
+    except (SimError, ValueError) as e:
+        print(f"v2x-bridge: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    for sig, name in ((signal.SIGINT, "interrupted"), (signal.SIGTERM, "interrupted")):
+        signal.signal(sig, lambda *_: bridge.request_stop(name))
+    try:
+        summary = bridge.run()
+    finally:
+        bridge.close()
+    if args.out:
+        _write_json(args.out, summary)
+    reason = summary["end_reason"]
+    log.info("episode over: %s after %d steps (%.1f s sim, %.2f s wall); cleared %d, crashed %d",
+             reason, summary["steps"], summary["sim_time"], summary["bridge"]["wall_s"],
+             len(summary["cleared"]), len(summary["crashed"]))
+    return EXIT_ABORTED if reason in ("planner_timeout", "no_planner", "interrupted") else EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

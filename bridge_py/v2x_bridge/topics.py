@@ -1,0 +1,54 @@
+"""Topic names and QoS of the bridge, in one place (see docs/TOPICS.md).
+
+Names are absolute. ``rclpy`` is imported lazily by :func:`qos` so that this module can
+be read without ROS installed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+CLOCK = "/clock"
+"""rosgraph_msgs/Clock, every step: simulation time for nodes with use_sim_time."""
+MAP = "/v2x/map"
+"""v2x_msgs/IntersectionMap, once per episode, transient local."""
+VEHICLE_STATES = "/v2x/vehicle_states"
+"""v2x_msgs/VehicleStateArray, every step."""
+ACCELERATION_COMMANDS = "/v2x/acceleration_commands"
+"""v2x_msgs/AccelerationCommandArray from the action planner, answering a step."""
+EPISODE_STATUS = "/v2x/episode_status"
+"""v2x_msgs/EpisodeStatus, every step; the last one has done = true. Transient local."""
+
+NODE_NAME = "sim_bridge"
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    """Plain description of a QoS profile: reliable or best effort, keep last ``depth``,
+    transient local or volatile."""
+
+    reliable: bool
+    depth: int
+    transient_local: bool
+
+
+QOS: dict[str, QosSpec] = {
+    CLOCK: QosSpec(reliable=True, depth=1, transient_local=False),
+    MAP: QosSpec(reliable=True, depth=1, transient_local=True),
+    VEHICLE_STATES: QosSpec(reliable=True, depth=10, transient_local=False),
+    ACCELERATION_COMMANDS: QosSpec(reliable=True, depth=10, transient_local=False),
+    EPISODE_STATUS: QosSpec(reliable=True, depth=1, transient_local=True),
+}
+
+
+def qos(topic: str):
+    """The ``rclpy.qos.QoSProfile`` of ``topic``."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    spec = QOS[topic]
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=spec.depth,
+        reliability=ReliabilityPolicy.RELIABLE if spec.reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local else DurabilityPolicy.VOLATILE,
+    )

@@ -1,0 +1,224 @@
+"""Tests of the rclpy bridge over real DDS: the bridge runs as its own process
+(``python -m v2x_bridge.node``) on a private domain id, a fake planner in this process
+answers its states. Skipped when rclpy or v2x_msgs is not importable (run them in the
+project's venv with launch_scripts/env.sh sourced)."""
+
+import json
+import math
+import os
+import random
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+v2x_msgs = pytest.importorskip("v2x_msgs.msg")
+
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from v2x_msgs.msg import (  # noqa: E402
+    AccelerationCommand,
+    AccelerationCommandArray,
+    EpisodeStatus,
+    IntersectionMap,
+    VehicleStateArray,
+)
+
+from v2x_bridge import topics  # noqa: E402
+from v2x_bridge.sim import CavIntersectionEnv, SimConfig  # noqa: E402
+
+BRIDGE_PY = Path(__file__).resolve().parents[1] / "bridge_py"
+
+
+def policy(speed: float, step: int) -> float:
+    """A deterministic toy planner: speed up to 9.5 m/s, cruise, a braking pulse."""
+    if 30 <= step < 40:
+        return -2.0
+    return 1.0 if speed < 9.5 else 0.0
+
+
+class FakePlanner:
+    """Answers each VehicleStateArray with ``policy``; records what the bridge publishes."""
+
+    def __init__(self, domain: int, answer=True, delay=0.0, garbage=False):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("fake_planner", context=self.context)
+        self.answer, self.delay, self.garbage = answer, delay, garbage
+        self.states, self.clock, self.status, self.maps = [], [], [], []
+        q = topics.qos
+        self.pub = self.node.create_publisher(AccelerationCommandArray, topics.ACCELERATION_COMMANDS,
+                                              q(topics.ACCELERATION_COMMANDS))
+        self.node.create_subscription(VehicleStateArray, topics.VEHICLE_STATES, self._on_states,
+                                      q(topics.VEHICLE_STATES))
+        self.node.create_subscription(Clock, topics.CLOCK, lambda m: self.clock.append(m), 10)
+        self.node.create_subscription(EpisodeStatus, topics.EPISODE_STATUS,
+                                      lambda m: self.status.append(m), q(topics.EPISODE_STATUS))
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def subscribe_map(self):
+        """A late subscriber: the map is transient local, so it still arrives."""
+        self.node.create_subscription(IntersectionMap, topics.MAP, lambda m: self.maps.append(m),
+                                      topics.qos(topics.MAP))
+
+    def _spin(self):
+        while self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception:  # context shut down while spinning
+                return
+
+    def _send(self, step, pairs):
+        msg = AccelerationCommandArray(step=step)
+        msg.commands = [AccelerationCommand(vehicle_id=v, acceleration=a,
+                                            target_entry_time=math.nan, target_exit_time=math.nan)
+                        for v, a in pairs]
+        self.pub.publish(msg)
+
+    def _on_states(self, msg):
+        self.states.append(msg)
+        if not self.answer:
+            return
+        if self.delay:
+            time.sleep(random.uniform(0, self.delay))
+        driving = [v for v in msg.vehicles if not v.crashed]
+        if self.garbage:
+            self._send(msg.step, [("ghost", 1.0)] + [(v.id, math.nan) for v in driving])
+            self._send(msg.step + 5, [(v.id, 5.0) for v in driving])
+            if msg.step > 0:
+                self._send(msg.step - 1, [(v.id, 5.0) for v in driving])
+        self._send(msg.step, [(v.id, policy(v.speed, msg.step)) for v in driving])
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+        self.thread.join(timeout=2)
+
+
+def domain_id() -> int:
+    return 150 + (os.getpid() + random.randrange(1000)) % 80
+
+
+def run_bridge(tmp_path, domain, *args, during=None, timeout=120):
+    """Runs the bridge to its end; ``during()`` is called while it runs."""
+    out = tmp_path / "episode.json"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(BRIDGE_PY), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "v2x_bridge.node", "--domain-id", str(domain), "--out", str(out),
+         "--linger", "1.0", *args],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        if during:
+            during()
+        proc.stdout_text, proc.stderr = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    summary = json.loads(out.read_text()) if out.exists() else None
+    return proc, summary
+
+
+def direct(n, seed, max_steps):
+    env = CavIntersectionEnv(SimConfig(n_vehicles=n, seed=seed))
+    while not env.done and env.policy_steps < max_steps:
+        states = env.vehicle_states()
+        env.step({s.id: policy(s.speed, env.policy_steps) for s in states if not s.crashed})
+    return env.summary()
+
+
+def test_lockstep_episode_matches_the_direct_simulation(tmp_path):
+    domain = domain_id()
+    planner = FakePlanner(domain, delay=0.02)
+
+    def late_map_subscriber():
+        deadline = time.monotonic() + 30
+        while len(planner.states) < 10 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        planner.subscribe_map()
+
+    try:
+        proc, summary = run_bridge(tmp_path, domain, "--vehicles", "3", "--seed", "4", "--max-steps", "80",
+                                   during=late_map_subscriber)
+    finally:
+        planner.close()
+    assert proc.returncode == 0, proc.stderr
+    assert summary["end_reason"] == "max_steps" and summary["steps"] == 80
+    b = summary["bridge"]
+    assert b["timeouts"] == 0 and b["defaulted_commands"] == 0 and b["ignored_commands"] == {}
+    # Over DDS with random planner delays, the episode is exactly the in-process one.
+    want = direct(3, 4, 80)
+    assert summary["vehicles"] == want["vehicles"]
+    # What the bridge published: one states message per step 0..80, clock in sim time.
+    assert [m.step for m in planner.states] == list(range(81))
+    assert all(len(m.vehicles) == 3 and m.header.frame_id == "map" for m in planner.states)
+    first = planner.states[0].vehicles[0]
+    assert first.id == "cav0" and first.length == 5.0 and first.width == 2.0 and ":" in first.lane_id
+    stamps = [m.clock.sec + m.clock.nanosec * 1e-9 for m in planner.clock]
+    assert stamps == sorted(stamps) and stamps[-1] == pytest.approx(8.0)
+    last = planner.status[-1]
+    assert last.done and last.end_reason == EpisodeStatus.END_TIME_LIMIT and last.step == 80
+    assert not any(m.done for m in planner.status[:-1])
+    # The late subscriber still got the transient-local map: 12 routes about 1 m apart.
+    (m,) = planner.maps
+    assert len(m.routes) == 12 and m.box_half_size == 11.0 and m.sample_spacing <= 1.0
+    route = next(r for r in m.routes if r.id == "s:straight")
+    assert route.points[0].y == pytest.approx(-111.0) and route.stop_line_s == pytest.approx(100.0)
+
+
+def test_bad_commands_are_ignored_and_counted(tmp_path):
+    domain = domain_id()
+    planner = FakePlanner(domain, garbage=True)
+    try:
+        proc, summary = run_bridge(tmp_path, domain, "--vehicles", "2", "--seed", "1", "--max-steps", "40")
+    finally:
+        planner.close()
+    assert proc.returncode == 0, proc.stderr
+    ignored = summary["bridge"]["ignored_commands"]
+    # One garbage set per answered step (0..39, and maybe the final 40 during linger).
+    n = ignored["unknown_vehicle"]
+    assert n in (40, 41) and ignored["non_finite"] == 2 * n and ignored["future_step"] == 2 * n
+    assert ignored["stale_step"] == 2 * (n - 1)
+    assert summary["bridge"]["timeouts"] == 0
+    assert summary["vehicles"] == direct(2, 1, 40)["vehicles"]
+    assert "not driving" in proc.stderr  # logged
+
+
+def test_silent_planner_times_out_then_aborts(tmp_path):
+    domain = domain_id()
+    planner = FakePlanner(domain, answer=False)
+    try:
+        proc, summary = run_bridge(tmp_path, domain, "--vehicles", "2", "--step-timeout", "0.2",
+                                   "--max-timeouts", "3", "--on-missing", "brake")
+    finally:
+        planner.close()
+    assert proc.returncode == 1
+    assert summary["end_reason"] == "planner_timeout"
+    assert summary["bridge"]["timeouts"] == 3 and summary["bridge"]["defaulted_commands"] == 4
+    assert summary["steps"] == 2
+    last = planner.status[-1]
+    assert last.done and last.end_reason == EpisodeStatus.END_ABORTED
+
+
+def test_no_planner_is_an_aborted_episode(tmp_path):
+    proc, summary = run_bridge(tmp_path, domain_id(), "--vehicles", "2", "--wait-for-planner", "0.5")
+    assert proc.returncode == 1 and summary["end_reason"] == "no_planner" and summary["steps"] == 0
+
+
+def test_idm_mode_runs_without_a_planner(tmp_path):
+    proc, summary = run_bridge(tmp_path, domain_id(), "--vehicles", "2", "--seed", "0", "--mode", "idm")
+    assert proc.returncode == 0, proc.stderr
+    assert summary["end_reason"] == "all_cleared" and sorted(summary["cleared"]) == ["cav0", "cav1"]
+
+
+def test_bad_arguments_are_usage_errors(tmp_path):
+    proc, summary = run_bridge(tmp_path, domain_id(), "--vehicles", "0")
+    assert proc.returncode == 2 and "n_vehicles" in proc.stderr and summary is None
