@@ -222,3 +222,22 @@ def test_idm_mode_runs_without_a_planner(tmp_path):
 def test_bad_arguments_are_usage_errors(tmp_path):
     proc, summary = run_bridge(tmp_path, domain_id(), "--vehicles", "0")
     assert proc.returncode == 2 and "n_vehicles" in proc.stderr and summary is None
+
+
+def test_realtime_mode_paces_the_simulation_and_uses_the_latest_commands(tmp_path):
+    domain = domain_id()
+    planner = FakePlanner(domain)
+    try:
+        proc, summary = run_bridge(tmp_path, domain, "--vehicles", "2", "--seed", "2", "--sync", "realtime",
+                                   "--realtime-factor", "4", "--max-steps", "40")
+    finally:
+        planner.close()
+    assert proc.returncode == 0, proc.stderr
+    assert summary["steps"] == 40 and summary["bridge"]["timeouts"] == 0
+    # 40 steps of 0.1 s at 4x real time cannot take less than 1 s of wall time.
+    assert summary["bridge"]["loop_wall_s"] >= 1.0
+    # The planner answered (almost) every step; a default only before its first answer.
+    assert summary["bridge"]["command_messages"] >= 35
+    # The commands were applied: up from 30-31 km/h (< 8.7 m/s) to about 9.5 m/s.
+    assert all(max(v["trajectory"]["speed"]) > 9.2 for v in summary["vehicles"])
+

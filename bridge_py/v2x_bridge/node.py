@@ -211,7 +211,7 @@ class Bridge:
             self.logger.error(f"no planner on {topics.ACCELERATION_COMMANDS} after "
                               f"{self.opts.wait_for_planner} s")
         period = self.cfg.dt / self.opts.realtime_factor
-        next_tick = time.monotonic()
+        loop0 = next_tick = time.monotonic()
         while True:
             reason = self._end_reason()
             self._publish_step(reason)
@@ -226,18 +226,20 @@ class Bridge:
                 continue
             self.env.step(commands)
             self.step_wall.append(time.monotonic() - t_step)
+        loop_s = time.monotonic() - loop0
         self._spin_until(time.monotonic() + self.opts.linger)
         if self.opts.gif:
             self.env.save_gif(self.opts.gif)
-        return self.summary(reason, time.monotonic() - wall0)
+        return self.summary(reason, time.monotonic() - wall0, loop_s)
 
-    def summary(self, reason: str, wall_s: float) -> dict:
+    def summary(self, reason: str, wall_s: float, loop_s: float) -> dict:
         out = self.env.summary()
         out["end_reason"] = reason
         out["routes"] = [asdict(r) for r in self.env.route_polylines()]
         out["bridge"] = {
             "options": asdict(self.opts),
-            "wall_s": wall_s,
+            "wall_s": wall_s,  # the whole run, discovery and linger included
+            "loop_wall_s": loop_s,  # from the first step's states to the last
             "timeouts": self.timeouts,
             "defaulted_commands": self.buffer.defaulted,
             "ignored_commands": dict(self.buffer.ignored),
