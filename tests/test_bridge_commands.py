@@ -3,7 +3,6 @@
 import math
 
 import pytest
-
 from v2x_bridge.commands import CommandBuffer
 
 

@@ -18,18 +18,17 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 v2x_msgs = pytest.importorskip("v2x_msgs.msg")
 
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from v2x_msgs.msg import (  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor
+from rosgraph_msgs.msg import Clock
+from v2x_bridge import topics
+from v2x_bridge.sim import CavIntersectionEnv, SimConfig
+from v2x_msgs.msg import (
     AccelerationCommand,
     AccelerationCommandArray,
     EpisodeStatus,
     IntersectionMap,
     VehicleStateArray,
 )
-
-from v2x_bridge import topics  # noqa: E402
-from v2x_bridge.sim import CavIntersectionEnv, SimConfig  # noqa: E402
 
 BRIDGE_PY = Path(__file__).resolve().parents[1] / "bridge_py"
 
@@ -60,6 +59,7 @@ class FakePlanner:
                                       lambda m: self.status.append(m), q(topics.EPISODE_STATUS))
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self.running = True
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
 
@@ -69,11 +69,8 @@ class FakePlanner:
                                       topics.qos(topics.MAP))
 
     def _spin(self):
-        while self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except Exception:  # context shut down while spinning
-                return
+        while self.running:
+            self.executor.spin_once(timeout_sec=0.05)
 
     def _send(self, step, pairs):
         msg = AccelerationCommandArray(step=step)
@@ -97,10 +94,11 @@ class FakePlanner:
         self._send(msg.step, [(v.id, policy(v.speed, msg.step)) for v in driving])
 
     def close(self):
+        self.running = False
+        self.thread.join(timeout=5)
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
-        self.thread.join(timeout=2)
 
 
 def domain_id() -> int:

@@ -1,12 +1,12 @@
 """Tests of bridge_py's pure simulation (no ROS): spawning, route following, clearing,
 braking limits and crash detection in highway-env's intersection."""
 
+import itertools
 import math
 
 import numpy as np
 import pytest
 from highway_env.vehicle.behavior import IDMVehicle
-
 from v2x_bridge.sim import (
     APPROACH_LENGTH,
     BOX_HALF_WIDTH,
@@ -80,7 +80,7 @@ def test_spawns_follow_table_one():
             by_entry.setdefault(st.entry, []).append(d0)
         for ds in by_entry.values():
             ds.sort()
-            assert all(b - a >= 8.0 for a, b in zip(ds, ds[1:]))
+            assert all(b - a >= 8.0 for a, b in itertools.pairwise(ds))
 
 
 def test_sampling_uses_all_entries_and_turns():
@@ -137,7 +137,7 @@ def test_hard_braking_never_reverses_and_speed_is_capped():
         speeds.append(out[0].speed)
         s_values.append(out[0].s)
     assert min(speeds) == 0.0 and speeds[-1] == 0.0
-    assert all(b >= a - 1e-9 for a, b in zip(s_values, s_values[1:]))  # never backwards
+    assert all(b >= a - 1e-9 for a, b in itertools.pairwise(s_values))  # never backwards
     assert out[0].acceleration == 0.0  # at rest the clamp leaves nothing to brake
     for _ in range(60):
         out, *_ = env.step({"cav0": 100.0})

@@ -309,8 +309,8 @@ def main(argv: list[str] | None = None) -> int:
     except (SimError, ValueError) as e:
         print(f"v2x-bridge: error: {e}", file=sys.stderr)
         return EXIT_USAGE
-    for sig, name in ((signal.SIGINT, "interrupted"), (signal.SIGTERM, "interrupted")):
-        signal.signal(sig, lambda *_: bridge.request_stop(name))
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: bridge.request_stop("interrupted"))
     try:
         summary = bridge.run()
     finally:

@@ -24,8 +24,9 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
-from typing import Literal, Mapping, Sequence
+from typing import Literal
 
 import numpy as np
 from gymnasium import spaces
@@ -249,6 +250,13 @@ class _NoObservation(ObservationType):
         return self.env.vehicle_states()
 
 
+def _spawn_pose(road: Road, spawn: Spawn) -> tuple[np.ndarray, float]:
+    """Position and heading ``spawn.distance_to_stop_line`` before the stop line."""
+    lane = road.network.get_lane(route_lanes(spawn.entry, spawn.turn)[0])
+    s0 = lane.length - spawn.distance_to_stop_line
+    return lane.position(s0, 0.0), lane.heading_at(s0)
+
+
 class _RouteMixin:
     """Bookkeeping shared by both vehicle kinds: id, route and arc length."""
 
@@ -296,9 +304,7 @@ class CavVehicle(_RouteMixin, ControlledVehicle):
     neither reverses the vehicle nor pushes it above ``max_speed``."""
 
     def __init__(self, road: Road, vid: str, spawn: Spawn, cfg: SimConfig):
-        lane = road.network.get_lane(route_lanes(spawn.entry, spawn.turn)[0])
-        s0 = lane.length - spawn.distance_to_stop_line
-        super().__init__(road, lane.position(s0, 0.0), lane.heading_at(s0), spawn.speed)
+        super().__init__(road, *_spawn_pose(road, spawn), spawn.speed)
         self._init_route(vid, spawn)
         self.command = 0.0
         self.applied = 0.0
@@ -328,9 +334,7 @@ class IntersectionIdmVehicle(_RouteMixin, IDMVehicle):
     COMFORT_ACC_MIN = -3.0
 
     def __init__(self, road: Road, vid: str, spawn: Spawn, cfg: SimConfig):
-        lane = road.network.get_lane(route_lanes(spawn.entry, spawn.turn)[0])
-        s0 = lane.length - spawn.distance_to_stop_line
-        super().__init__(road, lane.position(s0, 0.0), lane.heading_at(s0), spawn.speed)
+        super().__init__(road, *_spawn_pose(road, spawn), spawn.speed)
         self._init_route(vid, spawn)
 
     @property
@@ -382,7 +386,7 @@ class CavIntersectionEnv(IntersectionEnv):
                 "screen_width": 600,
                 "screen_height": 600,
                 "centering_position": [0.5, 0.5],
-                "scaling": 5.0,
+                "scaling": 3.2,  # px per m: the whole 91 m spawn range is in view
             },
             render_mode=render_mode,
         )
