@@ -136,12 +136,15 @@ def direct(n, seed, max_steps):
 def test_lockstep_episode_matches_the_direct_simulation(tmp_path):
     domain = domain_id()
     planner = FakePlanner(domain, delay=0.02)
+    graph = {}
 
     def late_map_subscriber():
         deadline = time.monotonic() + 30
         while len(planner.states) < 10 and time.monotonic() < deadline:
             time.sleep(0.02)
         planner.subscribe_map()
+        graph["nodes"] = planner.node.get_node_names()
+        graph["topics"] = dict(planner.node.get_topic_names_and_types())
 
     try:
         proc, summary = run_bridge(tmp_path, domain, "--vehicles", "3", "--seed", "4", "--max-steps", "80",
@@ -165,6 +168,12 @@ def test_lockstep_episode_matches_the_direct_simulation(tmp_path):
     last = planner.status[-1]
     assert last.done and last.end_reason == EpisodeStatus.END_TIME_LIMIT and last.step == 80
     assert not any(m.done for m in planner.status[:-1])
+    # The bridge shows up in the ROS graph with its topics and their types.
+    assert topics.NODE_NAME in graph["nodes"]
+    assert graph["topics"][topics.VEHICLE_STATES] == ["v2x_msgs/msg/VehicleStateArray"]
+    assert graph["topics"][topics.EPISODE_STATUS] == ["v2x_msgs/msg/EpisodeStatus"]
+    assert graph["topics"][topics.CLOCK] == ["rosgraph_msgs/msg/Clock"]
+    assert graph["topics"]["/rosout"] == ["rcl_interfaces/msg/Log"]
     # The late subscriber still got the transient-local map: 12 routes about 1 m apart.
     (m,) = planner.maps
     assert len(m.routes) == 12 and m.box_half_size == 11.0 and m.sample_spacing <= 1.0
