@@ -13,7 +13,7 @@ def test_lockstep_completes_only_with_every_driving_vehicle_for_the_step():
     assert not buf.complete(["a", "b"]) and buf.missing(["a", "b"]) == ["b"]
     buf.offer(0, [("b", -1.0)], ["a", "b"])
     assert buf.complete(["a", "b"])
-    assert buf.take(["a", "b"], others=["c"]) == {"a": 1.0, "b": -1.0, "c": 0.0}
+    assert buf.take(["a", "b"]) == {"a": 1.0, "b": -1.0}
     assert buf.step == 1 and not buf.complete(["a", "b"]) and buf.defaulted == 0
 
 

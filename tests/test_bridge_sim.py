@@ -26,7 +26,7 @@ def run(env, acc=0.0, max_steps=1000):
     for _ in range(max_steps):
         if env.done:
             break
-        out, *_ = env.step({i: acc for i in env.live_ids})
+        out, *_ = env.step({i: acc for i in env.driving_ids()})
         states.append(out)
     return states
 
@@ -155,6 +155,18 @@ def test_crash_between_crossing_vehicles_is_detected():
     t = env.crashes[0].t
     assert 40.0 / 8.4 < t < 60.0 / 8.4  # in the box, not at the start
     assert all(st.crashed for st in env.vehicle_states())
+    assert env.driving_ids() == [] and env.live_ids == ["cav0", "cav1"]
+
+
+def test_crashed_vehicles_need_no_command():
+    spawns = (Spawn(0, "straight", 40.0, 8.4), Spawn(1, "straight", 40.0, 8.4), Spawn(2, "right", 70.0, 8.4))
+    env = CavIntersectionEnv(SimConfig(n_vehicles=3, spawns=spawns))
+    while not env.crashes:
+        env.step({i: 0.0 for i in env.driving_ids()})
+    assert env.driving_ids() == ["cav2"]
+    env.step({"cav2": 0.0})  # no command for the crashed pair
+    env.step({"cav0": 3.0, "cav1": 3.0, "cav2": 0.0})  # accepted, and ignored by the wrecks
+    assert all(st.speed < 8.4 for st in env.vehicle_states() if st.crashed)
 
 
 def test_vehicles_on_separate_routes_do_not_crash():

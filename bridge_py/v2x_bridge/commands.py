@@ -63,11 +63,10 @@ class CommandBuffer:
     def missing(self, driving: Sequence[str]) -> list[str]:
         return [v for v in driving if v not in self.pending]
 
-    def take(self, driving: Sequence[str], others: Sequence[str] = ()) -> dict[str, float]:
-        """The commands to apply now for ``driving`` vehicles (defaults for the missing
-        ones, counted) and 0 for ``others`` (crashed vehicles, which ignore commands);
-        then moves to the next step."""
-        out = {v: 0.0 for v in others}
+    def take(self, driving: Sequence[str]) -> dict[str, float]:
+        """The commands to apply now for the ``driving`` vehicles (defaults for the
+        missing ones, counted); then moves to the next step."""
+        out = {}
         for v in driving:
             if v in self.pending:
                 out[v] = self.pending[v]

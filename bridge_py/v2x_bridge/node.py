@@ -125,16 +125,13 @@ class Bridge:
         self.executor.add_node(self.node)
 
     # --- callbacks ---------------------------------------------------------------------
-    def _driving(self) -> list[str]:
-        return [s.id for s in self.env.vehicle_states() if not s.crashed]
-
     def _on_commands(self, msg) -> None:
         self.messages_in += 1
         if self.cfg.mode == "idm":
             self.buffer.ignored["idm_mode"] += len(msg.commands)
             return
         step, cmds = self.convert.commands_of(msg)
-        for problem in self.buffer.offer(step, cmds, self._driving()):
+        for problem in self.buffer.offer(step, cmds, self.env.driving_ids()):
             self.logger.warning(f"ignored: {problem}")
 
     def request_stop(self, reason: str) -> None:
@@ -181,8 +178,7 @@ class Bridge:
     def _commands_for_step(self) -> dict[str, float] | None:
         if self.cfg.mode == "idm":
             return None
-        driving = self._driving()
-        crashed = [v for v in self.env.live_ids if v not in driving]
+        driving = self.env.driving_ids()
         if self.opts.sync == "lockstep":
             t0 = time.monotonic()
             self._spin_until(t0 + self.opts.step_timeout, lambda: self.buffer.complete(driving))
@@ -200,7 +196,7 @@ class Bridge:
                     return None
             else:
                 self.consecutive_timeouts = 0
-        return self.buffer.take(driving, crashed)
+        return self.buffer.take(driving)
 
     def run(self) -> dict:
         """Runs the episode and returns its summary."""

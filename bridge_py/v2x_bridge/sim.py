@@ -438,6 +438,10 @@ class CavIntersectionEnv(IntersectionEnv):
                 "crashed": self.crashed_ids(), "done_reason": self.done_reason}
 
     # --- public API ----------------------------------------------------------------
+    def driving_ids(self) -> list[str]:
+        """Ids of the vehicles on the road that have not crashed: those that need a command."""
+        return [v.vid for v in self.road.vehicles if not v.crashed]
+
     @property
     def live_ids(self) -> list[str]:
         """Ids of the vehicles still on the road, in spawn order."""
@@ -455,20 +459,20 @@ class CavIntersectionEnv(IntersectionEnv):
         return sorted(r.id for r in self.records.values() if r.crash_t is not None)
 
     def step(self, action: Mapping[str, float] | None = None):
-        """Advances one policy step. In ``cav`` mode ``action`` maps every live vehicle
-        id to its acceleration [m/s^2]; in ``idm`` mode it must be empty or None."""
+        """Advances one policy step. In ``cav`` mode ``action`` maps the id of every
+        driving vehicle (on the road, not crashed) to its acceleration [m/s^2]; crashed
+        vehicles may be given one too, which they ignore. In ``idm`` mode it must be
+        empty or None."""
         if self.done:
             raise SimError(f"episode is over ({self.done_reason}); call reset()")
         self._apply(action or {})
         frames = self.cfg.simulation_frequency // self.cfg.policy_frequency
         dt = 1.0 / self.cfg.simulation_frequency
-        for frame in range(frames):
+        for _ in range(frames):
             self.road.act()
             self.road.step(dt)
             self.steps += 1
             self._detect_crashes(round(self.steps * dt, 6))
-            if frame < frames - 1:
-                self._automatic_rendering()
         self.policy_steps += 1
         self.time = round(self.policy_steps / self.cfg.policy_frequency, 6)
         self._record()
@@ -529,10 +533,11 @@ class CavIntersectionEnv(IntersectionEnv):
             if action:
                 raise SimError("idm mode takes no commands")
             return
+        driving = {vid for vid, v in live.items() if not v.crashed}
         unknown = sorted(set(action) - set(live))
-        missing = sorted(set(live) - set(action))
+        missing = sorted(driving - set(action))
         if unknown or missing:
-            raise SimError(f"commands must cover exactly the live vehicles: unknown {unknown}, missing {missing}")
+            raise SimError(f"commands must cover the driving vehicles: unknown {unknown}, missing {missing}")
         for vid, acc in action.items():
             if not math.isfinite(acc):
                 raise SimError(f"non-finite acceleration {acc} for vehicle {vid}")
