@@ -1,4 +1,7 @@
-"""Topic names and QoS of the bridge, in one place (see docs/TOPICS.md).
+"""Topic names and QoS of the bridge, in one place. They match the graph's table
+(``nodes/ros/src/topics.rs`` and docs/TOPICS.md): all reliable; the map transient local
+keep last 1; states, commands and status volatile keep last 10; the clock volatile keep
+last 1 (a best-effort subscription, as rclpy's time source uses, matches it).
 
 Names are absolute. ``rclpy`` is imported lazily by :func:`qos` so that this module can
 be read without ROS installed.
@@ -17,7 +20,7 @@ VEHICLE_STATES = "/v2x/vehicle_states"
 ACCELERATION_COMMANDS = "/v2x/acceleration_commands"
 """v2x_msgs/AccelerationCommandArray from the action planner, answering a step."""
 EPISODE_STATUS = "/v2x/episode_status"
-"""v2x_msgs/EpisodeStatus, every step; the last one has done = true. Transient local."""
+"""v2x_msgs/EpisodeStatus, every step; the last one has done = true."""
 
 NODE_NAME = "sim_bridge"
 
@@ -37,7 +40,7 @@ QOS: dict[str, QosSpec] = {
     MAP: QosSpec(reliable=True, depth=1, transient_local=True),
     VEHICLE_STATES: QosSpec(reliable=True, depth=10, transient_local=False),
     ACCELERATION_COMMANDS: QosSpec(reliable=True, depth=10, transient_local=False),
-    EPISODE_STATUS: QosSpec(reliable=True, depth=1, transient_local=True),
+    EPISODE_STATUS: QosSpec(reliable=True, depth=10, transient_local=False),
 }
 
 
