@@ -106,7 +106,7 @@ def domain_id() -> int:
 
 
 def run_bridge(tmp_path, domain, *args, during=None, timeout=120):
-    """Runs the bridge to its end; ``during()`` is called while it runs."""
+    """Runs the bridge to its end; ``during(proc)`` is called while it runs."""
     out = tmp_path / "episode.json"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(BRIDGE_PY), os.environ.get("PYTHONPATH", "")]))
     proc = subprocess.Popen(
@@ -115,7 +115,7 @@ def run_bridge(tmp_path, domain, *args, during=None, timeout=120):
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         if during:
-            during()
+            during(proc)
         proc.stdout_text, proc.stderr = proc.communicate(timeout=timeout)
     finally:
         if proc.poll() is None:
@@ -138,7 +138,7 @@ def test_lockstep_episode_matches_the_direct_simulation(tmp_path):
     planner = FakePlanner(domain, delay=0.02)
     graph = {}
 
-    def late_map_subscriber():
+    def late_map_subscriber(_proc):
         deadline = time.monotonic() + 30
         while len(planner.states) < 10 and time.monotonic() < deadline:
             time.sleep(0.02)
@@ -248,3 +248,22 @@ def test_realtime_mode_paces_the_simulation_and_uses_the_latest_commands(tmp_pat
     # The commands were applied: up from 30-31 km/h (< 8.7 m/s) to about 9.5 m/s.
     assert all(max(v["trajectory"]["speed"]) > 9.2 for v in summary["vehicles"])
 
+
+
+def test_sigterm_ends_the_episode_cleanly_with_a_summary(tmp_path):
+    domain = domain_id()
+    planner = FakePlanner(domain, delay=0.05)
+
+    def terminate_mid_episode(proc):
+        deadline = time.monotonic() + 30
+        while len(planner.states) < 5 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        proc.terminate()
+
+    try:
+        proc, summary = run_bridge(tmp_path, domain, "--vehicles", "2", during=terminate_mid_episode)
+    finally:
+        planner.close()
+    assert proc.returncode == 1
+    assert summary["end_reason"] == "interrupted" and 4 <= summary["steps"] < 100  # states 0..4 seen
+    assert planner.status[-1].done and planner.status[-1].end_reason == EpisodeStatus.END_ABORTED

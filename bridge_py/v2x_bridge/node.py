@@ -202,7 +202,7 @@ class Bridge:
         """Runs the episode and returns its summary."""
         wall0 = time.monotonic()
         self.pub_map.publish(self.convert.map_msg(self.env.route_polylines(), 0.0))
-        if not self._wait_for_planner():
+        if not self._wait_for_planner() and self.stop_reason is None:
             self.request_stop("no_planner")
             self.logger.error(f"no planner on {topics.ACCELERATION_COMMANDS} after "
                               f"{self.opts.wait_for_planner} s")
