@@ -12,10 +12,13 @@
 //! Matrix convention everywhere: row `i` is the influencing vehicle, column `j`
 //! the influenced one.
 
+pub mod conflict;
 pub mod cumulative;
 pub mod error;
 pub mod grouping;
 pub mod influence;
+pub mod kinematics;
+pub mod map;
 pub mod motif;
 pub mod scene;
 
