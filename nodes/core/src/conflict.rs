@@ -249,6 +249,12 @@ pub struct Conflict {
     pub eta_a: f64,
     /// Free-flow arrival time of `b` (s).
     pub eta_b: f64,
+    /// Seconds since `a` left the zone, when it has (only with an [`ExitTracker`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cleared_a: Option<f64>,
+    /// Seconds since `b` left the zone, when it has.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cleared_b: Option<f64>,
 }
 
 impl Conflict {
@@ -378,6 +384,64 @@ impl Situation {
     }
 }
 
+/// Why one vehicle must pass before another whatever the negotiation says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PrecedenceReason {
+    /// The first is the leader of the second on the same lane.
+    Leader,
+    /// The first is already in (or past) the shared zone, or can no longer stop before
+    /// it, and the second is not.
+    Committed,
+}
+
+/// A precedence fixed by the physical situation.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct Precedence {
+    /// Passes first.
+    pub first: String,
+    /// Passes second.
+    pub second: String,
+    /// Why.
+    pub reason: PrecedenceReason,
+}
+
+impl Situation {
+    /// The precedences that no order may contradict: every leader before its follower,
+    /// and at each conflict point a vehicle that holds the zone before the other. A
+    /// vehicle holds a zone when it is in or past it, or cannot stop before it braking
+    /// at `brake_max`; if both can no longer stop, the one already inside holds it.
+    pub fn forced_precedence(&self, brake_max: f64) -> Vec<Precedence> {
+        let r = self.zone_radius;
+        let speed: HashMap<&str, f64> = self.vehicles.iter().map(|v| (v.id.as_str(), v.speed)).collect();
+        let committed = |d: f64, v: f64| d - r < v * v / (2.0 * brake_max);
+        let mut out: Vec<Precedence> = self
+            .leader_follower
+            .iter()
+            .map(|lf| Precedence { first: lf.leader.clone(), second: lf.follower.clone(), reason: PrecedenceReason::Leader })
+            .collect();
+        for c in &self.conflicts {
+            let (va, vb) = (speed.get(c.a.as_str()).copied().unwrap_or(0.0), speed.get(c.b.as_str()).copied().unwrap_or(0.0));
+            let (ca, cb) = (committed(c.dist_a, va), committed(c.dist_b, vb));
+            let (ia, ib) = (c.dist_a <= r, c.dist_b <= r);
+            let pair = if (ca && !cb) || (ca && cb && ia && !ib) {
+                Some((&c.a, &c.b))
+            } else if (cb && !ca) || (ca && cb && ib && !ia) {
+                Some((&c.b, &c.a))
+            } else {
+                None
+            };
+            if let Some((f, s)) = pair {
+                let p = Precedence { first: f.clone(), second: s.clone(), reason: PrecedenceReason::Committed };
+                if !out.iter().any(|q| q.first == p.first && q.second == p.second) {
+                    out.push(p);
+                }
+            }
+        }
+        out
+    }
+}
+
 /// An unordered pair key.
 pub(crate) fn pair_key(a: &str, b: &str) -> (String, String) {
     if a <= b {
@@ -471,8 +535,21 @@ impl ConflictMap {
         self.situation_at(&progress)
     }
 
-    /// Builds the [`Situation`] from each vehicle's arc length along its route.
+    /// Builds the [`Situation`] from each vehicle's arc length along its route. A
+    /// conflict point is left out as soon as one of the two has left its zone.
     pub fn situation_at(&self, progress: &[Progress]) -> CoreResult<Situation> {
+        self.build(progress, None)
+    }
+
+    /// Like [`ConflictMap::situation_at`], but a conflict point that one vehicle has
+    /// left stays in, with the time since it left (from `tracker`, observed up to
+    /// `now`), until the other one has left it too: the planner still holds the second
+    /// vehicle back until `dt_safe` after the first one's exit.
+    pub fn situation_tracked(&self, progress: &[Progress], tracker: &ExitTracker, now: f64) -> CoreResult<Situation> {
+        self.build(progress, Some((tracker, now)))
+    }
+
+    fn build(&self, progress: &[Progress], history: Option<(&ExitTracker, f64)>) -> CoreResult<Situation> {
         let mut at: Vec<(usize, f64, f64)> = Vec::with_capacity(progress.len());
         let mut seen = HashSet::new();
         for p in progress {
@@ -498,16 +575,28 @@ impl ConflictMap {
                 let ((i, si, vi), (j, sj, vj)) = (at[x], at[y]);
                 let geom = &self.pairs[&(i.min(j), i.max(j))];
                 let swap = i > j;
-                for pc in &geom.conflicts {
+                for (ci, pc) in geom.conflicts.iter().enumerate() {
                     let (pa, pb) = if swap { (pc.s_b, pc.s_a) } else { (pc.s_a, pc.s_b) };
                     let (da, db) = (pa - si, pb - sj);
-                    if da + r <= 0.0 || db + r <= 0.0 {
+                    let cleared = |own: usize, other: usize, d: f64| -> Option<Option<f64>> {
+                        if d + r > 0.0 {
+                            return Some(None);
+                        }
+                        let (tracker, now) = history?;
+                        let t = tracker.exits.get(&(self.ids[own].clone(), self.ids[other].clone(), ci))?;
+                        Some(Some((now - t).max(0.0)))
+                    };
+                    let (Some(cleared_a), Some(cleared_b)) = (cleared(i, j, da), cleared(j, i, db)) else {
+                        continue;
+                    };
+                    if cleared_a.is_some() && cleared_b.is_some() {
                         continue;
                     }
-                    clear[x] = clear[x].max(da + r);
-                    clear[y] = clear[y].max(db + r);
                     for (k, d) in [(x, da), (y, db)] {
-                        first_zone[k] = Some(first_zone[k].map_or(d - r, |f: f64| f.min(d - r)));
+                        if d + r > 0.0 {
+                            clear[k] = clear[k].max(d + r);
+                            first_zone[k] = Some(first_zone[k].map_or(d - r, |f: f64| f.min(d - r)));
+                        }
                     }
                     conflicts.push(Conflict {
                         a: self.ids[i].clone(),
@@ -518,6 +607,8 @@ impl ConflictMap {
                         dist_b: db,
                         eta_a: lim.free_flow_time(da, vi),
                         eta_b: lim.free_flow_time(db, vj),
+                        cleared_a,
+                        cleared_b,
                     });
                 }
                 for sec in &geom.shared {
@@ -573,6 +664,45 @@ impl ConflictMap {
             })
             .collect();
         Ok(Situation { vehicles, conflicts, leader_follower, zone_radius: r })
+    }
+}
+
+/// Remembers when each vehicle left each conflict zone, from successive observations
+/// of its progress (time is the caller's, in seconds). Exit times are interpolated
+/// linearly between observations.
+#[derive(Debug, Clone, Default)]
+pub struct ExitTracker {
+    last: HashMap<String, (f64, f64)>,
+    /// `(vehicle, other, conflict index of the pair)` -> exit time.
+    exits: HashMap<(String, String, usize), f64>,
+}
+
+impl ExitTracker {
+    /// An empty tracker.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Records the progress observed at time `now`.
+    pub fn observe(&mut self, map: &ConflictMap, now: f64, progress: &[Progress]) {
+        let r = map.opts.zone_radius;
+        for p in progress {
+            if let Some(&(t0, s0)) = self.last.get(&p.id) {
+                for other in &map.ids {
+                    if *other == p.id {
+                        continue;
+                    }
+                    for (ci, pc) in map.path_conflicts(&p.id, other).iter().enumerate() {
+                        let x = pc.s_a + r;
+                        if s0 < x && p.s >= x {
+                            let t = t0 + (now - t0) * (x - s0) / (p.s - s0);
+                            self.exits.insert((p.id.clone(), other.clone(), ci), t);
+                        }
+                    }
+                }
+            }
+            self.last.insert(p.id.clone(), (now, p.s));
+        }
     }
 }
 

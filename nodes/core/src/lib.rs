@@ -20,6 +20,7 @@ pub mod influence;
 pub mod kinematics;
 pub mod map;
 pub mod motif;
+pub mod planner;
 pub mod scene;
 
 pub use error::{CoreError, CoreResult};
