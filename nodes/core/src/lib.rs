@@ -19,9 +19,13 @@ pub mod grouping;
 pub mod influence;
 pub mod kinematics;
 pub mod map;
+pub mod metrics;
+pub mod modes;
 pub mod motif;
+pub mod negotiation;
 pub mod planner;
 pub mod scene;
+pub mod schedule;
 
 pub use error::{CoreError, CoreResult};
 pub use scene::{Scene, VehicleState};

@@ -1,0 +1,246 @@
+//! The three decision modes of the experiments (paper Section IV):
+//! * **IVD**, individual vehicle decision: each vehicle looks at the vehicles within its
+//!   detect range (80 m, Table I), forms its own viewpoint on their pass order (no
+//!   negotiation) and plans only its own motion from that belief;
+//! * **IGN**, intra-group negotiation: each group negotiates its order and plans its
+//!   members from it, blind to the other groups' conflicts;
+//! * **I&IGN**, intra- then inter-group negotiation: everyone plans from the global order.
+
+use std::collections::HashSet;
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+use crate::conflict::Situation;
+use crate::error::{CoreError, CoreResult};
+use crate::metrics::NegotiationStats;
+use crate::negotiation::validate::find_cycle;
+use crate::negotiation::{
+    negotiate_global, negotiate_group, viewpoint_request, GroupOrder, InterOutcome, IntraOutcome, NegotiationOptions,
+    Reasoner,
+};
+use crate::planner::{plan, PlannerOptions, VehiclePlan};
+use crate::schedule::ordered_topologically;
+
+/// A decision mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// Individual vehicle decision.
+    Ivd,
+    /// Intra-group negotiation.
+    Ign,
+    /// Intra-group and inter-group negotiation.
+    Iign,
+}
+
+impl FromStr for Mode {
+    type Err = CoreError;
+    fn from_str(s: &str) -> CoreResult<Self> {
+        match s.to_ascii_lowercase().as_str() {
+            "ivd" => Ok(Self::Ivd),
+            "ign" => Ok(Self::Ign),
+            "iign" | "i&ign" => Ok(Self::Iign),
+            _ => Err(CoreError::Invalid(format!("unknown mode {s:?} (expected ivd, ign or iign)"))),
+        }
+    }
+}
+
+impl fmt::Display for Mode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Ivd => "ivd",
+            Self::Ign => "ign",
+            Self::Iign => "iign",
+        })
+    }
+}
+
+/// Options of a decision.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct DecisionOptions {
+    /// The planner.
+    pub planner: PlannerOptions,
+    /// The negotiation protocol.
+    pub negotiation: NegotiationOptions,
+    /// IVD detect range (m), Table I: 80.
+    pub detect_range: f64,
+}
+
+impl Default for DecisionOptions {
+    fn default() -> Self {
+        let planner = PlannerOptions::default();
+        Self {
+            negotiation: NegotiationOptions { brake_max: planner.limits.brake_max, ..NegotiationOptions::default() },
+            planner,
+            detect_range: 80.0,
+        }
+    }
+}
+
+impl DecisionOptions {
+    /// Default options around the given planner options (the negotiation's braking
+    /// follows the planner's).
+    pub fn with_planner(planner: PlannerOptions) -> Self {
+        Self {
+            negotiation: NegotiationOptions { brake_max: planner.limits.brake_max, ..NegotiationOptions::default() },
+            planner,
+            ..Self::default()
+        }
+    }
+}
+
+/// One vehicle's belief under IVD.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IvdBelief {
+    /// The vehicle.
+    pub vehicle: String,
+    /// The vehicles it sees (itself included).
+    pub visible: Vec<String>,
+    /// The pass order it believes in.
+    pub order: Vec<String>,
+    /// Viewpoint decisions it dropped because they contradicted a physical precedence
+    /// or closed a cycle.
+    pub dropped: usize,
+}
+
+/// The result of one decision step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Decision {
+    /// The mode.
+    pub mode: Mode,
+    /// The groups used (empty for IVD).
+    pub groups: Vec<Vec<String>>,
+    /// Intra-group outcomes (IGN, I&IGN).
+    pub intra: Vec<IntraOutcome>,
+    /// Inter-group outcome (I&IGN).
+    pub global: Option<InterOutcome>,
+    /// Per-vehicle beliefs (IVD).
+    pub beliefs: Vec<IvdBelief>,
+    /// Each vehicle's plan, from the plan that commands it.
+    pub plan: Vec<VehiclePlan>,
+    /// Whether any negotiation ended in its fallback order.
+    pub fallback: bool,
+    /// Rounds and reasoner calls.
+    pub stats: NegotiationStats,
+}
+
+impl Decision {
+    /// The acceleration commanded to `id`.
+    pub fn accel(&self, id: &str) -> Option<f64> {
+        self.plan.iter().find(|p| p.id == id).map(|p| p.accel)
+    }
+}
+
+/// Checks that `groups` partition the situation's vehicles.
+fn check_groups(situation: &Situation, groups: &[Vec<String>]) -> CoreResult<()> {
+    let mut seen = HashSet::new();
+    for id in groups.iter().flatten() {
+        if situation.vehicle(id).is_none() {
+            return Err(CoreError::UnknownId(id.clone()));
+        }
+        if !seen.insert(id.as_str()) {
+            return Err(CoreError::DuplicateId(id.clone()));
+        }
+    }
+    if let Some(v) = situation.vehicles.iter().find(|v| !seen.contains(v.id.as_str())) {
+        return Err(CoreError::Invalid(format!("vehicle {:?} is in no group", v.id)));
+    }
+    Ok(())
+}
+
+fn pick(plan: &crate::planner::Plan, ids: &[String]) -> Vec<VehiclePlan> {
+    ids.iter().filter_map(|id| plan.vehicle(id).cloned()).collect()
+}
+
+async fn ivd(reasoner: &dyn Reasoner, situation: &Situation, opts: &DecisionOptions) -> CoreResult<Decision> {
+    let mut beliefs = Vec::new();
+    let mut plans = Vec::new();
+    let mut calls = 0;
+    for me in &situation.vehicles {
+        let visible: Vec<String> = situation
+            .vehicles
+            .iter()
+            .filter(|v| (v.position[0] - me.position[0]).hypot(v.position[1] - me.position[1]) <= opts.detect_range)
+            .map(|v| v.id.clone())
+            .collect();
+        let sub = situation.restrict(&visible);
+        let req = viewpoint_request(&me.id, &visible, &sub, &opts.negotiation)?;
+        let mut edges: Vec<(String, String)> = req.required.iter().map(|p| (p.first.clone(), p.second.clone())).collect();
+        let mut dropped = 0;
+        if !req.pairs.is_empty() {
+            calls += 1;
+            // A failed viewpoint leaves the vehicle with first-come-first-served.
+            for d in reasoner.viewpoint(&req).await.map(|r| r.decisions).unwrap_or_default() {
+                edges.push((d.first, d.second));
+                if find_cycle(&edges).is_some() {
+                    edges.pop();
+                    dropped += 1;
+                }
+            }
+        }
+        let order = ordered_topologically(&visible, &edges, |id| sub.vehicle(id).map_or(f64::INFINITY, |v| v.eta))
+            .ok_or_else(|| CoreError::Invalid(format!("vehicle {:?}: physical precedences form a cycle", me.id)))?;
+        let p = plan(&order, &sub, &opts.planner)?;
+        plans.extend(pick(&p, std::slice::from_ref(&me.id)));
+        beliefs.push(IvdBelief { vehicle: me.id.clone(), visible, order, dropped });
+    }
+    Ok(Decision {
+        mode: Mode::Ivd,
+        groups: Vec::new(),
+        intra: Vec::new(),
+        global: None,
+        beliefs,
+        plan: plans,
+        fallback: false,
+        stats: NegotiationStats { reasoner_calls: calls, ..NegotiationStats::default() },
+    })
+}
+
+/// One decision step in `mode`: negotiation (as the mode has it) and the plans.
+/// `groups` must partition the situation's vehicles (ignored by IVD).
+pub async fn decide(
+    mode: Mode,
+    reasoner: &dyn Reasoner,
+    situation: &Situation,
+    groups: &[Vec<String>],
+    opts: &DecisionOptions,
+) -> CoreResult<Decision> {
+    situation.validate()?;
+    if mode == Mode::Ivd {
+        return ivd(reasoner, situation, opts).await;
+    }
+    check_groups(situation, groups)?;
+    let mut intra = Vec::with_capacity(groups.len());
+    for (g, members) in groups.iter().enumerate() {
+        intra.push(negotiate_group(reasoner, g, members, situation, &opts.negotiation).await?);
+    }
+    let (global, plans) = if mode == Mode::Ign {
+        let mut plans = Vec::new();
+        for o in &intra {
+            // The whole situation, so that a leader in another group is still seen.
+            let p = plan(&o.order, situation, &opts.planner)?;
+            plans.extend(pick(&p, &o.order));
+        }
+        (None, plans)
+    } else {
+        let orders: Vec<GroupOrder> = intra.iter().map(|o| GroupOrder { group: o.group, order: o.order.clone() }).collect();
+        let inter = negotiate_global(reasoner, &orders, situation, &opts.negotiation).await?;
+        let ids: Vec<String> = inter.order.iter().map(|e| e.id.clone()).collect();
+        let p = plan(&ids, situation, &opts.planner)?;
+        (Some(inter), pick(&p, &ids))
+    };
+    let stats = NegotiationStats::from_outcomes(&intra, global.as_ref());
+    Ok(Decision {
+        mode,
+        groups: groups.to_vec(),
+        fallback: stats.fallbacks > 0,
+        intra,
+        global,
+        beliefs: Vec::new(),
+        plan: plans,
+        stats,
+    })
+}

@@ -1,0 +1,84 @@
+//! Pass-order negotiation (paper Section III-B): intra-group V2V negotiation
+//! ([`intra`]) and inter-group V2I negotiation at the roadside unit ([`inter`]), over
+//! one [`Reasoner`] interface ([`reasoner`]) with a deterministic implementation
+//! ([`rule::RuleReasoner`]) and a rule checker ([`validate`]).
+//!
+//! # Rounds
+//! The first negotiation of a group is round 1; each renegotiation after a rule
+//! violation adds one, up to [`NegotiationOptions::max_renegotiations`] (20), so at most
+//! 21 rounds. A lone vehicle needs no negotiation: 0 rounds. The inter-group
+//! negotiation counts the same way; with a single group it is not needed (0 rounds).
+//!
+//! # Fallback
+//! When the limit is reached, the result is the **fallback order**: the topological order
+//! of the decisions that are known to be sound (the exact-consensus pairs within a group;
+//! the groups' own orders at the roadside unit) together with the physical precedences
+//! (leaders before followers, zone holders first), ties broken by free-flow arrival time
+//! and then by id. It is first-come-first-served wherever nothing else decides, it always
+//! passes the checker, and the result says `fallback = true`. No order that fails the
+//! checker ever leaves this module.
+
+use std::future::Future;
+use std::sync::Arc;
+use std::task::{Context, Poll, Wake};
+
+use serde::{Deserialize, Serialize};
+
+use crate::kinematics::Limits;
+
+pub mod inter;
+pub mod intra;
+pub mod reasoner;
+pub mod rule;
+pub mod validate;
+
+pub use inter::{negotiate_global, InterOutcome};
+pub use intra::{conclude, negotiate_group, viewpoint_request, IntraOutcome, PairOutcome};
+pub use reasoner::{
+    parse_reply, Consistency, ConsistencyReply, ConsistencyRequest, GlobalEntry, GlobalOrderReply, GlobalOrderRequest,
+    GroupOrder, PairClass, PairDecision, PairVotes, Prompt, Reasoner, ReasonerError, ResolveReply, ResolveRequest,
+    VehiclePair, ViewpointReply, ViewpointRequest, Vote,
+};
+pub use rule::RuleReasoner;
+pub use validate::Violation;
+
+/// The paper's cap on renegotiations.
+pub const MAX_RENEGOTIATIONS: u32 = 20;
+
+/// Options of the negotiation protocol.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct NegotiationOptions {
+    /// Renegotiations allowed after the first round.
+    pub max_renegotiations: u32,
+    /// Hardest braking (m/s^2) used to decide whether a vehicle can still stop before
+    /// a zone (see [`Situation::forced_precedence`](crate::conflict::Situation::forced_precedence));
+    /// keep it equal to the planner's `limits.brake_max`.
+    pub brake_max: f64,
+}
+
+impl Default for NegotiationOptions {
+    fn default() -> Self {
+        Self { max_renegotiations: MAX_RENEGOTIATIONS, brake_max: Limits::default().brake_max }
+    }
+}
+
+/// Runs a future to completion on the current thread. Enough for the deterministic
+/// reasoner and for callers without an async runtime.
+pub fn block_on<F: Future>(fut: F) -> F::Output {
+    struct Unpark(std::thread::Thread);
+    impl Wake for Unpark {
+        fn wake(self: Arc<Self>) {
+            self.0.unpark();
+        }
+    }
+    let waker = Arc::new(Unpark(std::thread::current())).into();
+    let mut cx = Context::from_waker(&waker);
+    let mut fut = std::pin::pin!(fut);
+    loop {
+        match fut.as_mut().poll(&mut cx) {
+            Poll::Ready(v) => return v,
+            Poll::Pending => std::thread::park(),
+        }
+    }
+}

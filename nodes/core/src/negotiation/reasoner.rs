@@ -1,0 +1,456 @@
+//! The reasoner interface: the four decisions the negotiation protocol asks for, as
+//! structured requests and replies. Every request renders as prompt text
+//! ([`Prompt::prompt`]) and every reply parses back from JSON ([`parse_reply`]), so an
+//! LLM reasoner implements [`Reasoner`] by sending the prompt and parsing the answer.
+
+use std::fmt::Write as _;
+
+use async_trait::async_trait;
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use super::validate::Violation;
+use crate::conflict::{Precedence, PrecedenceReason, Situation};
+
+/// A pairwise pass-order decision: `first` passes their conflict point(s) before `second`.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct PairDecision {
+    /// Passes first.
+    pub first: String,
+    /// Passes second.
+    pub second: String,
+}
+
+impl PairDecision {
+    /// `first` before `second`.
+    pub fn new(first: impl Into<String>, second: impl Into<String>) -> Self {
+        Self { first: first.into(), second: second.into() }
+    }
+
+    /// Whether it decides the pair `{a, b}`.
+    pub fn is_pair(&self, a: &str, b: &str) -> bool {
+        (self.first == a && self.second == b) || (self.first == b && self.second == a)
+    }
+}
+
+/// An unordered conflicting pair.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct VehiclePair {
+    /// One vehicle.
+    pub a: String,
+    /// The other.
+    pub b: String,
+}
+
+/// Decision 1: a vehicle's own viewpoint on every conflicting pair of its group.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ViewpointRequest {
+    /// Whose viewpoint: decide from this vehicle's safety and efficiency.
+    pub vehicle: String,
+    /// The group members.
+    pub group: Vec<String>,
+    /// Conflict and following information of the group.
+    pub situation: Situation,
+    /// The pairs to decide.
+    pub pairs: Vec<VehiclePair>,
+    /// Precedences that are physical facts (leader before follower, a vehicle already
+    /// holding a zone before the other).
+    pub required: Vec<Precedence>,
+}
+
+/// A vehicle's viewpoint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ViewpointReply {
+    /// One decision per requested pair.
+    pub decisions: Vec<PairDecision>,
+    /// Free-text justification.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub reason: String,
+}
+
+/// One vehicle's vote on a pair.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Vote {
+    /// The voting vehicle.
+    pub vehicle: String,
+    /// Who it wants to pass first.
+    pub first: String,
+}
+
+/// The votes on one pair.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairVotes {
+    /// One vehicle.
+    pub a: String,
+    /// The other.
+    pub b: String,
+    /// The votes, one per vehicle that gave a viewpoint on this pair.
+    pub votes: Vec<Vote>,
+}
+
+impl PairVotes {
+    /// `(votes for a first, votes for b first)`.
+    pub fn tally(&self) -> (usize, usize) {
+        let a = self.votes.iter().filter(|v| v.first == self.a).count();
+        (a, self.votes.len() - a)
+    }
+}
+
+/// The consistency classes of the paper.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Consistency {
+    /// Every viewpoint agrees: the decision is kept as it is.
+    Exact,
+    /// Most agree: goes to divergence resolution.
+    Basic,
+    /// No agreement: goes to divergence resolution.
+    None,
+}
+
+/// Decision 2: classify the consistency of the viewpoints on each pair.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConsistencyRequest {
+    /// The group members.
+    pub group: Vec<String>,
+    /// The votes per pair.
+    pub pairs: Vec<PairVotes>,
+}
+
+/// The class of one pair.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairClass {
+    /// One vehicle.
+    pub a: String,
+    /// The other.
+    pub b: String,
+    /// Its class.
+    pub class: Consistency,
+}
+
+/// The classes of all pairs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConsistencyReply {
+    /// One class per pair.
+    pub classes: Vec<PairClass>,
+}
+
+/// Decision 3: resolve the pairs without exact consensus.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ResolveRequest {
+    /// The group members.
+    pub group: Vec<String>,
+    /// Conflict and following information of the group.
+    pub situation: Situation,
+    /// Pairs already agreed (exact consensus): keep them.
+    pub agreed: Vec<PairDecision>,
+    /// Pairs to decide, with the vehicles' preferences.
+    pub disputed: Vec<PairVotes>,
+    /// Physical precedences that must hold.
+    pub required: Vec<Precedence>,
+    /// 1 for the first negotiation, then 2, 3, ... for renegotiations.
+    pub round: u32,
+    /// What was wrong with the previous answer (empty in round 1).
+    pub violations: Vec<Violation>,
+}
+
+/// Decisions for the disputed pairs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ResolveReply {
+    /// One decision per disputed pair.
+    pub decisions: Vec<PairDecision>,
+    /// Free-text justification.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub reason: String,
+}
+
+/// A group's agreed pass order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GroupOrder {
+    /// Group index.
+    pub group: usize,
+    /// Its pass order.
+    pub order: Vec<String>,
+}
+
+/// Decision 4: the global pass order from the groups' orders (roadside unit).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GlobalOrderRequest {
+    /// Each group's agreed order.
+    pub groups: Vec<GroupOrder>,
+    /// Conflict information of all vehicles (speeds, distances to conflict points) and
+    /// the leader-follower pairs.
+    pub situation: Situation,
+    /// Physical precedences that must hold.
+    pub required: Vec<Precedence>,
+    /// Intra-group priorities that cannot all hold together with `required` and are
+    /// therefore waived (normally empty).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub waived: Vec<PairDecision>,
+    /// 1 for the first negotiation, then 2, 3, ...
+    pub round: u32,
+    /// What was wrong with the previous answer.
+    pub violations: Vec<Violation>,
+}
+
+/// One entry of the global order.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct GlobalEntry {
+    /// Vehicle id.
+    pub id: String,
+    /// Its group index.
+    pub group: usize,
+}
+
+/// The global pass order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GlobalOrderReply {
+    /// Every vehicle once, first to pass first.
+    pub order: Vec<GlobalEntry>,
+    /// Free-text justification.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub reason: String,
+}
+
+/// A reasoner failure (transport, parse, model).
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum ReasonerError {
+    /// The reply was not valid JSON of the expected shape.
+    #[error("unparsable reply: {0}")]
+    Parse(String),
+    /// The reasoner could not be reached or failed.
+    #[error("reasoner unavailable: {0}")]
+    Unavailable(String),
+    /// The reasoner cannot decide this request.
+    #[error("reasoner failed: {0}")]
+    Failed(String),
+}
+
+/// The decisions the negotiation protocol asks for. Implementations must be usable from
+/// several tasks (`Send + Sync`); the deterministic one is
+/// [`RuleReasoner`](super::rule::RuleReasoner).
+#[async_trait]
+pub trait Reasoner: Send + Sync {
+    /// A short name for logs and results.
+    fn name(&self) -> &str;
+    /// Decision 1: the viewpoint of `req.vehicle`.
+    async fn viewpoint(&self, req: &ViewpointRequest) -> Result<ViewpointReply, ReasonerError>;
+    /// Decision 2: consistency classes.
+    async fn classify(&self, req: &ConsistencyRequest) -> Result<ConsistencyReply, ReasonerError>;
+    /// Decision 3: divergence resolution.
+    async fn resolve(&self, req: &ResolveRequest) -> Result<ResolveReply, ReasonerError>;
+    /// Decision 4: the global order.
+    async fn global_order(&self, req: &GlobalOrderRequest) -> Result<GlobalOrderReply, ReasonerError>;
+}
+
+/// Parses a reply from model output: the outermost `{...}` in `text`, so that prose or
+/// code fences around the JSON are tolerated.
+pub fn parse_reply<T: DeserializeOwned>(text: &str) -> Result<T, ReasonerError> {
+    let (Some(start), Some(end)) = (text.find('{'), text.rfind('}')) else {
+        return Err(ReasonerError::Parse("no JSON object in the reply".into()));
+    };
+    if end < start {
+        return Err(ReasonerError::Parse("no JSON object in the reply".into()));
+    }
+    serde_json::from_str(&text[start..=end]).map_err(|e| ReasonerError::Parse(e.to_string()))
+}
+
+/// Requests that render as prompt text.
+pub trait Prompt {
+    /// The prompt: the task, the data, the rules, and the exact JSON shape to answer with.
+    fn prompt(&self) -> String;
+}
+
+fn describe_situation(out: &mut String, s: &Situation) {
+    out.push_str("Vehicles (distance to stop line, speed, free-flow arrival):\n");
+    for v in &s.vehicles {
+        let stop = v.to_stop_line.map_or("n/a".to_string(), |d| format!("{d:.1} m"));
+        let _ = writeln!(out, "- {}: stop line {stop}, speed {:.1} m/s, arrival {:.1} s", v.id, v.speed, v.eta);
+    }
+    if s.conflicts.is_empty() {
+        out.push_str("No conflict points.\n");
+    } else {
+        out.push_str("Conflict points (kind, each vehicle's distance and free-flow arrival time):\n");
+        for c in &s.conflicts {
+            let _ = writeln!(
+                out,
+                "- {} vs {} ({:?}): {} at {:.1} m / {:.1} s, {} at {:.1} m / {:.1} s",
+                c.a, c.b, c.kind, c.a, c.dist_a, c.eta_a, c.b, c.dist_b, c.eta_b
+            );
+        }
+    }
+    if !s.leader_follower.is_empty() {
+        out.push_str("Car following (leader -> follower, gap):\n");
+        for p in &s.leader_follower {
+            let _ = writeln!(out, "- {} -> {} ({:.1} m)", p.leader, p.follower, p.gap);
+        }
+    }
+}
+
+fn describe_required(out: &mut String, required: &[Precedence]) {
+    if required.is_empty() {
+        return;
+    }
+    out.push_str("Fixed precedences (must hold):\n");
+    for p in required {
+        let why = match p.reason {
+            PrecedenceReason::Leader => "leader before follower",
+            PrecedenceReason::Committed => "already in the conflict zone",
+        };
+        let _ = writeln!(out, "- {} before {} ({why})", p.first, p.second);
+    }
+}
+
+fn describe_violations(out: &mut String, round: u32, violations: &[Violation]) {
+    if violations.is_empty() {
+        return;
+    }
+    let _ = writeln!(out, "This is renegotiation round {round}. The previous answer broke these rules:");
+    for v in violations {
+        let _ = writeln!(out, "- {v}");
+    }
+}
+
+const RULES: &str = "Rules: no vehicle may be omitted or added; a following vehicle never passes before its \
+leader; the pairwise decisions must not form a cycle (A before B, B before C, C before A is not allowed).\n";
+
+impl Prompt for ViewpointRequest {
+    fn prompt(&self) -> String {
+        let mut out = format!(
+            "You are connected automated vehicle {} approaching an unsignalized intersection in group [{}].\n\
+             From the point of view of your own safety and efficiency, decide for each conflicting pair \
+             which vehicle passes the conflict point first.\n",
+            self.vehicle,
+            self.group.join(", ")
+        );
+        describe_situation(&mut out, &self.situation);
+        describe_required(&mut out, &self.required);
+        out.push_str("Pairs to decide:\n");
+        for p in &self.pairs {
+            let _ = writeln!(out, "- {} and {}", p.a, p.b);
+        }
+        out.push_str(RULES);
+        out.push_str(
+            "Answer with JSON only: {\"decisions\": [{\"first\": \"<id>\", \"second\": \"<id>\"}, ...], \"reason\": \"<short>\"}\n",
+        );
+        out
+    }
+}
+
+impl Prompt for ConsistencyRequest {
+    fn prompt(&self) -> String {
+        let mut out = format!(
+            "The vehicles of group [{}] gave their viewpoints on who passes first for each conflicting pair.\n\
+             Classify each pair: \"exact\" if all viewpoints agree, \"basic\" if they basically agree, \"none\" if there \
+             is no consensus.\n",
+            self.group.join(", ")
+        );
+        for p in &self.pairs {
+            let votes: Vec<String> = p.votes.iter().map(|v| format!("{} says {} first", v.vehicle, v.first)).collect();
+            let _ = writeln!(out, "- {} and {}: {}", p.a, p.b, votes.join("; "));
+        }
+        out.push_str(
+            "Answer with JSON only: {\"classes\": [{\"a\": \"<id>\", \"b\": \"<id>\", \"class\": \"exact|basic|none\"}, ...]}\n",
+        );
+        out
+    }
+}
+
+impl Prompt for ResolveRequest {
+    fn prompt(&self) -> String {
+        let mut out = format!(
+            "Resolve the pass order of group [{}] at an unsignalized intersection, safely and efficiently.\n",
+            self.group.join(", ")
+        );
+        describe_situation(&mut out, &self.situation);
+        describe_required(&mut out, &self.required);
+        if !self.agreed.is_empty() {
+            out.push_str("Agreed by all (keep):\n");
+            for d in &self.agreed {
+                let _ = writeln!(out, "- {} before {}", d.first, d.second);
+            }
+        }
+        out.push_str("Pairs to decide, with the vehicles' preferences:\n");
+        for p in &self.disputed {
+            let (a, b) = p.tally();
+            let _ = writeln!(out, "- {} and {}: {a} prefer {} first, {b} prefer {} first", p.a, p.b, p.a, p.b);
+        }
+        describe_violations(&mut out, self.round, &self.violations);
+        out.push_str(RULES);
+        out.push_str(
+            "Answer with JSON only: {\"decisions\": [{\"first\": \"<id>\", \"second\": \"<id>\"}, ...], \"reason\": \"<short>\"}\n",
+        );
+        out
+    }
+}
+
+impl Prompt for GlobalOrderRequest {
+    fn prompt(&self) -> String {
+        let mut out = String::from(
+            "You are the roadside unit of an unsignalized intersection. Merge the groups' pass orders into one \
+             global pass order that is safe and efficient.\n",
+        );
+        for g in &self.groups {
+            let _ = writeln!(out, "- group {}: {}", g.group, g.order.join(" -> "));
+        }
+        describe_situation(&mut out, &self.situation);
+        describe_required(&mut out, &self.required);
+        if !self.waived.is_empty() {
+            out.push_str("These intra-group priorities cannot be kept and are waived:\n");
+            for d in &self.waived {
+                let _ = writeln!(out, "- {} before {}", d.first, d.second);
+            }
+        }
+        describe_violations(&mut out, self.round, &self.violations);
+        out.push_str(
+            "Rules: leaders pass before their followers; no vehicle of the groups may be omitted or added; keep \
+             every priority of each group's order; no cycles.\n\
+             Answer with JSON only: {\"order\": [{\"id\": \"<id>\", \"group\": <index>}, ...], \"reason\": \"<short>\"}\n",
+        );
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn replies_parse_from_model_text() {
+        let r: ResolveReply =
+            parse_reply("Sure!\n```json\n{\"decisions\":[{\"first\":\"a\",\"second\":\"b\"}]}\n```").unwrap();
+        assert_eq!(r.decisions, vec![PairDecision::new("a", "b")]);
+        assert!(matches!(parse_reply::<ResolveReply>("no json"), Err(ReasonerError::Parse(_))));
+        assert!(matches!(parse_reply::<ResolveReply>("{\"decisions\": 3}"), Err(ReasonerError::Parse(_))));
+        let g: GlobalOrderReply = parse_reply(r#"{"order":[{"id":"a","group":0}]}"#).unwrap();
+        assert_eq!(g.order[0], GlobalEntry { id: "a".into(), group: 0 });
+        let c: ConsistencyReply = parse_reply(r#"{"classes":[{"a":"x","b":"y","class":"basic"}]}"#).unwrap();
+        assert_eq!(c.classes[0].class, Consistency::Basic);
+    }
+
+    #[test]
+    fn requests_render_their_data_and_answer_shape() {
+        let req = ResolveRequest {
+            group: vec!["a".into(), "b".into()],
+            situation: Situation { vehicles: vec![], conflicts: vec![], leader_follower: vec![], zone_radius: 3.5 },
+            agreed: vec![],
+            disputed: vec![PairVotes {
+                a: "a".into(),
+                b: "b".into(),
+                votes: vec![Vote { vehicle: "a".into(), first: "a".into() }, Vote { vehicle: "b".into(), first: "b".into() }],
+            }],
+            required: vec![],
+            round: 2,
+            violations: vec![Violation::Cycle { ids: vec!["a".into(), "b".into(), "a".into()] }],
+        };
+        let p = req.prompt();
+        assert!(p.contains("a and b: 1 prefer a first, 1 prefer b first"), "{p}");
+        assert!(p.contains("renegotiation round 2") && p.contains("cycle"), "{p}");
+        assert!(p.contains("\"decisions\""));
+        // The request itself round-trips through JSON.
+        let back: ResolveRequest = serde_json::from_str(&serde_json::to_string(&req).unwrap()).unwrap();
+        assert_eq!(back, req);
+    }
+}
