@@ -424,9 +424,9 @@ impl Situation {
             let (va, vb) = (speed.get(c.a.as_str()).copied().unwrap_or(0.0), speed.get(c.b.as_str()).copied().unwrap_or(0.0));
             let (ca, cb) = (committed(c.dist_a, va), committed(c.dist_b, vb));
             let (ia, ib) = (c.dist_a <= r, c.dist_b <= r);
-            let pair = if (ca && !cb) || (ca && cb && ia && !ib) {
+            let pair = if ca && (!cb || (ia && !ib)) {
                 Some((&c.a, &c.b))
-            } else if (cb && !ca) || (ca && cb && ib && !ia) {
+            } else if cb && (!ca || (ib && !ia)) {
                 Some((&c.b, &c.a))
             } else {
                 None
