@@ -94,6 +94,40 @@ pub struct PathConflict {
     pub s_a: f64,
     /// Arc length on the second path.
     pub s_b: f64,
+    /// Zone on the first path: arc lengths from where it enters the disc of radius
+    /// `zone_radius` around the point to the point, and from the point to where it leaves.
+    pub zone_a: [f64; 2],
+    /// Zone on the second path.
+    pub zone_b: [f64; 2],
+}
+
+/// Arc lengths `[before, after]` from `s` along `path` to where the path leaves the
+/// disc of radius `r` around `c` (clamped to the path's ends).
+fn zone_extent(path: &Polyline, s: f64, c: Point, r: f64) -> [f64; 2] {
+    let out = |x: f64| (path.point_at(x) - c).norm() >= r;
+    let walk = |dir: f64| -> f64 {
+        let limit = if dir < 0.0 { s } else { path.length() - s };
+        let stepl = 0.05;
+        let mut d = 0.0;
+        while d < limit {
+            let next = (d + stepl).min(limit);
+            if out(s + dir * next) {
+                let (mut lo, mut hi) = (d, next);
+                for _ in 0..40 {
+                    let m = 0.5 * (lo + hi);
+                    if out(s + dir * m) {
+                        hi = m;
+                    } else {
+                        lo = m;
+                    }
+                }
+                return hi;
+            }
+            d = next;
+        }
+        limit.max(0.0)
+    };
+    [walk(-1.0), walk(1.0)]
 }
 
 /// A stretch where two paths share a lane: `[a_start, a_end]` on the first path
@@ -191,17 +225,21 @@ pub fn pair_geometry(a: &Polyline, b: &Polyline, opts: &ConflictOptions) -> Pair
             if in_shared(s_a) || conflicts.iter().any(|c| (c.point - point).norm() < 1.0) {
                 continue;
             }
-            conflicts.push(PathConflict { kind: ConflictKind::Crossing, point, s_a, s_b });
+            let (zone_a, zone_b) = (zone_extent(a, s_a, point, opts.zone_radius), zone_extent(b, s_b, point, opts.zone_radius));
+            conflicts.push(PathConflict { kind: ConflictKind::Crossing, point, s_a, s_b, zone_a, zone_b });
         }
     }
     let eps = 2.0 * opts.sample_step;
     for sec in &shared {
         if sec.a_start > eps && sec.b_start > eps {
+            let point = a.point_at(sec.a_start);
             conflicts.push(PathConflict {
                 kind: ConflictKind::Merge,
-                point: a.point_at(sec.a_start),
+                point,
                 s_a: sec.a_start,
                 s_b: sec.b_start,
+                zone_a: zone_extent(a, sec.a_start, point, opts.zone_radius),
+                zone_b: zone_extent(b, sec.b_start, point, opts.zone_radius),
             });
         }
     }
@@ -249,6 +287,11 @@ pub struct Conflict {
     pub eta_a: f64,
     /// Free-flow arrival time of `b` (s).
     pub eta_b: f64,
+    /// `a`'s zone around the point: arc lengths from entering it to the point and from
+    /// the point to leaving it (the disc of radius `zone_radius`, measured along the path).
+    pub zone_a: [f64; 2],
+    /// `b`'s zone.
+    pub zone_b: [f64; 2],
     /// Seconds since `a` left the zone, when it has (only with an [`ExitTracker`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cleared_a: Option<f64>,
@@ -258,6 +301,17 @@ pub struct Conflict {
 }
 
 impl Conflict {
+    /// `(distance to zone entry, distance to zone exit)` of `id`, if it is in the pair.
+    pub fn zone_of(&self, id: &str) -> Option<(f64, f64)> {
+        if self.a == id {
+            Some((self.dist_a - self.zone_a[0], self.dist_a + self.zone_a[1]))
+        } else if self.b == id {
+            Some((self.dist_b - self.zone_b[0], self.dist_b + self.zone_b[1]))
+        } else {
+            None
+        }
+    }
+
     /// `(own distance, other's distance, other id)` from `id`'s side, if it is in the pair.
     pub fn side(&self, id: &str) -> Option<(f64, f64, &str)> {
         if self.a == id {
@@ -384,6 +438,10 @@ impl Situation {
     }
 }
 
+/// Distance (m) within which a vehicle counts as at a zone's edge, not inside it: the
+/// planner stops waiting vehicles exactly at the edge.
+pub const EDGE_TOLERANCE: f64 = 1e-6;
+
 /// Why one vehicle must pass before another whatever the negotiation says.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -412,9 +470,9 @@ impl Situation {
     /// vehicle holds a zone when it is in or past it, or cannot stop before it braking
     /// at `brake_max`; if both can no longer stop, the one already inside holds it.
     pub fn forced_precedence(&self, brake_max: f64) -> Vec<Precedence> {
-        let r = self.zone_radius;
         let speed: HashMap<&str, f64> = self.vehicles.iter().map(|v| (v.id.as_str(), v.speed)).collect();
-        let committed = |d: f64, v: f64| d - r < v * v / (2.0 * brake_max);
+        // `d` = distance to the zone entry.
+        let committed = |d: f64, v: f64| d < v * v / (2.0 * brake_max) - EDGE_TOLERANCE;
         let mut out: Vec<Precedence> = self
             .leader_follower
             .iter()
@@ -422,8 +480,9 @@ impl Situation {
             .collect();
         for c in &self.conflicts {
             let (va, vb) = (speed.get(c.a.as_str()).copied().unwrap_or(0.0), speed.get(c.b.as_str()).copied().unwrap_or(0.0));
-            let (ca, cb) = (committed(c.dist_a, va), committed(c.dist_b, vb));
-            let (ia, ib) = (c.dist_a <= r, c.dist_b <= r);
+            let (ea, eb) = (c.dist_a - c.zone_a[0], c.dist_b - c.zone_b[0]);
+            let (ca, cb) = (committed(ea, va), committed(eb, vb));
+            let (ia, ib) = (ea < -EDGE_TOLERANCE, eb < -EDGE_TOLERANCE);
             let pair = if ca && (!cb || (ia && !ib)) {
                 Some((&c.a, &c.b))
             } else if cb && (!ca || (ib && !ia)) {
@@ -516,7 +575,10 @@ impl ConflictMap {
             (_, None) => Vec::new(),
             (true, Some(g)) => g.conflicts.clone(),
             (false, Some(g)) => {
-                g.conflicts.iter().map(|c| PathConflict { s_a: c.s_b, s_b: c.s_a, ..*c }).collect()
+                g.conflicts
+                    .iter()
+                    .map(|c| PathConflict { s_a: c.s_b, s_b: c.s_a, zone_a: c.zone_b, zone_b: c.zone_a, ..*c })
+                    .collect()
             }
         }
     }
@@ -577,25 +639,26 @@ impl ConflictMap {
                 let swap = i > j;
                 for (ci, pc) in geom.conflicts.iter().enumerate() {
                     let (pa, pb) = if swap { (pc.s_b, pc.s_a) } else { (pc.s_a, pc.s_b) };
+                    let (za, zb) = if swap { (pc.zone_b, pc.zone_a) } else { (pc.zone_a, pc.zone_b) };
                     let (da, db) = (pa - si, pb - sj);
                     let cleared = |own: usize, other: usize, d: f64| -> Option<Option<f64>> {
-                        if d + r > 0.0 {
+                        if d > 0.0 {
                             return Some(None);
                         }
                         let (tracker, now) = history?;
                         let t = tracker.exits.get(&(self.ids[own].clone(), self.ids[other].clone(), ci))?;
                         Some(Some((now - t).max(0.0)))
                     };
-                    let (Some(cleared_a), Some(cleared_b)) = (cleared(i, j, da), cleared(j, i, db)) else {
+                    let (Some(cleared_a), Some(cleared_b)) = (cleared(i, j, da + za[1]), cleared(j, i, db + zb[1])) else {
                         continue;
                     };
                     if cleared_a.is_some() && cleared_b.is_some() {
                         continue;
                     }
-                    for (k, d) in [(x, da), (y, db)] {
-                        if d + r > 0.0 {
-                            clear[k] = clear[k].max(d + r);
-                            first_zone[k] = Some(first_zone[k].map_or(d - r, |f: f64| f.min(d - r)));
+                    for (k, d, z) in [(x, da, za), (y, db, zb)] {
+                        if d + z[1] > 0.0 {
+                            clear[k] = clear[k].max(d + z[1]);
+                            first_zone[k] = Some(first_zone[k].map_or(d - z[0], |f: f64| f.min(d - z[0])));
                         }
                     }
                     conflicts.push(Conflict {
@@ -607,6 +670,8 @@ impl ConflictMap {
                         dist_b: db,
                         eta_a: lim.free_flow_time(da, vi),
                         eta_b: lim.free_flow_time(db, vj),
+                        zone_a: za,
+                        zone_b: zb,
                         cleared_a,
                         cleared_b,
                     });
@@ -685,7 +750,6 @@ impl ExitTracker {
 
     /// Records the progress observed at time `now`.
     pub fn observe(&mut self, map: &ConflictMap, now: f64, progress: &[Progress]) {
-        let r = map.opts.zone_radius;
         for p in progress {
             if let Some(&(t0, s0)) = self.last.get(&p.id) {
                 for other in &map.ids {
@@ -693,7 +757,7 @@ impl ExitTracker {
                         continue;
                     }
                     for (ci, pc) in map.path_conflicts(&p.id, other).iter().enumerate() {
-                        let x = pc.s_a + r;
+                        let x = pc.s_a + pc.zone_a[1];
                         if s0 < x && p.s >= x {
                             let t = t0 + (now - t0) * (x - s0) / (p.s - s0);
                             self.exits.insert((p.id.clone(), other.clone(), ci), t);

@@ -5,6 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::conflict::EDGE_TOLERANCE;
 use crate::error::{CoreError, CoreResult};
 use crate::negotiation::{InterOutcome, IntraOutcome};
 
@@ -89,7 +90,9 @@ fn inside_interval(p: [f64; 2], q: [f64; 2], c: [f64; 2], r: f64) -> Option<(f64
 }
 
 /// The first occupancy of the zone, positions interpolated linearly between samples.
+/// A vehicle waiting at the zone's edge (within [`EDGE_TOLERANCE`]) is not inside.
 pub fn occupancy(samples: &[Sample], point: [f64; 2], radius: f64) -> Option<Occupancy> {
+    let radius = radius - EDGE_TOLERANCE;
     let mut enter: Option<f64> = None;
     for w in samples.windows(2) {
         let lerp = |u: f64| w[0].t + u * (w[1].t - w[0].t);

@@ -183,8 +183,11 @@ struct VehConflict {
     point: [f64; 2],
     /// Own distance to the point.
     d: f64,
-    /// The other's distance.
-    d_other: f64,
+    /// Own distance to the zone entry and exit.
+    enter: f64,
+    exit: f64,
+    /// The other's distance to its zone exit.
+    other_exit: f64,
     /// Seconds since the other left the zone, if it has.
     other_cleared: Option<f64>,
 }
@@ -254,7 +257,6 @@ pub(crate) struct Planner<'a> {
     opts: &'a PlannerOptions,
     vehs: Vec<Veh>,
     forced: Vec<(usize, usize)>,
-    zone: f64,
     index: HashMap<String, usize>,
     trajs: Vec<Option<Traj>>,
     holds: Vec<Vec<(usize, Hold)>>,
@@ -269,7 +271,6 @@ impl<'a> Planner<'a> {
         situation.validate()?;
         let index: HashMap<String, usize> =
             situation.vehicles.iter().enumerate().map(|(i, v)| (v.id.clone(), i)).collect();
-        let r = situation.zone_radius;
         let mut vehs: Vec<Veh> = situation
             .vehicles
             .iter()
@@ -284,19 +285,23 @@ impl<'a> Planner<'a> {
             .collect();
         for c in &situation.conflicts {
             let (a, b) = (index[&c.a], index[&c.b]);
-            let side = |other, d, d_other, other_cleared| VehConflict {
+            let (ea, xa) = c.zone_of(&c.a).expect("own id");
+            let (eb, xb) = (c.dist_b - c.zone_b[0], c.dist_b + c.zone_b[1]);
+            let side = |other, d, enter, exit, other_exit, other_cleared| VehConflict {
                 other,
                 kind: c.kind,
                 point: c.point,
                 d,
-                d_other,
+                enter,
+                exit,
+                other_exit,
                 other_cleared,
             };
             if c.cleared_a.is_none() {
-                vehs[a].conflicts.push(side(b, c.dist_a, c.dist_b, c.cleared_b));
+                vehs[a].conflicts.push(side(b, c.dist_a, ea, xa, xb, c.cleared_b));
             }
             if c.cleared_b.is_none() {
-                vehs[b].conflicts.push(side(a, c.dist_b, c.dist_a, c.cleared_a));
+                vehs[b].conflicts.push(side(a, c.dist_b, eb, xb, xa, c.cleared_a));
             }
         }
         for lf in &situation.leader_follower {
@@ -304,7 +309,7 @@ impl<'a> Planner<'a> {
             vehs[f].leader = Some((l, lf.gap, lf.shared_ahead));
         }
         for (i, v) in situation.vehicles.iter().enumerate() {
-            let first_zone = vehs[i].conflicts.iter().map(|c| c.d - r).fold(f64::INFINITY, f64::min);
+            let first_zone = vehs[i].conflicts.iter().map(|c| c.enter).fold(f64::INFINITY, f64::min);
             vehs[i].reference =
                 v.to_stop_line.filter(|d| *d > 0.0).or((first_zone.is_finite() && first_zone > 0.0).then_some(first_zone));
             vehs[i].conflicts.sort_by(|x, y| x.d.total_cmp(&y.d));
@@ -319,7 +324,6 @@ impl<'a> Planner<'a> {
             opts,
             vehs,
             forced,
-            zone: r,
             index,
             trajs: vec![None; n],
             holds: vec![Vec::new(); n],
@@ -345,8 +349,10 @@ impl<'a> Planner<'a> {
         self.total_delay
     }
 
-    fn inside(&self, d: f64) -> bool {
-        d - self.zone <= 0.0
+    /// Whether a vehicle at distance `enter` from a zone entry is inside it; one
+    /// waiting exactly at the zone's edge is not.
+    fn inside(enter: f64) -> bool {
+        enter < -crate::conflict::EDGE_TOLERANCE
     }
 
     /// Precedence edges that reality imposes whatever the order: `(first, second)`.
@@ -358,22 +364,23 @@ impl<'a> Planner<'a> {
     pub(crate) fn push(&mut self, k: usize) -> f64 {
         let o = self.opts;
         let gap_to = o.dt_safe + o.margin;
-        let r = self.zone;
         let mut holds: Vec<(usize, Hold)> = Vec::new();
         let mut follows: Vec<Follow> = Vec::new();
         for (ci, c) in self.vehs[k].conflicts.iter().enumerate() {
-            if self.inside(c.d) {
+            if Self::inside(c.enter) {
                 // Already in the zone: it cannot wait any more.
                 continue;
             }
             let e = match (c.other_cleared, &self.trajs[c.other]) {
                 (Some(ago), _) => gap_to - ago,
-                (None, Some(tj)) => tj.time_at(c.d_other + r, o.dt, o.limits.v_max).map_or(f64::INFINITY, |x| x + gap_to),
+                (None, Some(tj)) => tj.time_at(c.other_exit, o.dt, o.limits.v_max).map_or(f64::INFINITY, |x| x + gap_to),
                 (None, None) => continue,
             };
-            holds.push((ci, Hold { b: c.d - r, e }));
+            holds.push((ci, Hold { b: c.enter, e }));
             if c.kind == ConflictKind::Merge {
-                follows.push(Follow { leader: c.other, offset: c.d - c.d_other, until: f64::INFINITY });
+                // Both distances to the merge point; the other's is its exit minus its zone after the point.
+                let d_other = c.other_exit - (c.exit - c.d);
+                follows.push(Follow { leader: c.other, offset: c.d - d_other, until: f64::INFINITY });
             }
         }
         if let Some((l, gap, ahead)) = self.vehs[k].leader {
@@ -507,7 +514,6 @@ impl<'a> Planner<'a> {
 
     fn finish(self) -> Plan {
         let o = self.opts;
-        let r = self.zone;
         let pos: HashMap<usize, usize> = self.sequence.iter().enumerate().map(|(p, &x)| (x, p)).collect();
         let vehicles = self
             .sequence
@@ -527,9 +533,9 @@ impl<'a> Planner<'a> {
                         distance: c.d,
                         first: c.other_cleared.is_none() && pos.get(&c.other).is_some_and(|&pj| pos[&k] < pj),
                         not_before: holds.iter().find(|(i, _)| *i == ci).map(|(_, h)| h.e).filter(|e| e.is_finite()),
-                        enter: traj.time_at(c.d - r, o.dt, o.limits.v_max),
+                        enter: traj.time_at(c.enter, o.dt, o.limits.v_max),
                         pass: traj.time_at(c.d, o.dt, o.limits.v_max),
-                        exit: traj.time_at(c.d + r, o.dt, o.limits.v_max),
+                        exit: traj.time_at(c.exit, o.dt, o.limits.v_max),
                     })
                     .collect();
                 VehiclePlan {
@@ -642,6 +648,8 @@ mod tests {
             dist_b: db,
             eta_a: 0.0,
             eta_b: 0.0,
+            zone_a: [3.5, 3.5],
+            zone_b: [3.5, 3.5],
             cleared_a: None,
             cleared_b: None,
         }

@@ -221,6 +221,8 @@ mod tests {
             dist_b: db,
             eta_a: 0.0,
             eta_b: 0.0,
+            zone_a: [3.5, 3.5],
+            zone_b: [3.5, 3.5],
             cleared_a: None,
             cleared_b: None,
         }
