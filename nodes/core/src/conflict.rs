@@ -43,10 +43,12 @@ pub struct ConflictOptions {
     pub shared_tolerance: f64,
     /// Paths whose directions differ by less than this (rad) do not cross, they share.
     pub heading_tolerance: f64,
-    /// Half-length (m) of the conflict zone around a conflict point, along each path. A
-    /// vehicle occupies a point while its centre is within this distance of it. The
-    /// default, (length + width) / 2 of a 5 m x 2 m car, keeps the bodies apart at a
-    /// right-angle crossing.
+    /// Least radius (m) of the conflict zone around a conflict point. A vehicle occupies
+    /// the zone while its centre is within this distance of the point, or its footprint
+    /// (`limits.length` x `limits.width`) reaches into the other path's lane; before a
+    /// merge point the latter, after it only the disc. The default, (length + width) / 2
+    /// of a 5 m x 2 m car, is what a right-angle crossing needs; shallower crossings get
+    /// longer zones.
     pub zone_radius: f64,
     /// Limits used for the free-flow arrival-time estimates.
     pub limits: Limits,
@@ -94,40 +96,98 @@ pub struct PathConflict {
     pub s_a: f64,
     /// Arc length on the second path.
     pub s_b: f64,
-    /// Zone on the first path: arc lengths from where it enters the disc of radius
-    /// `zone_radius` around the point to the point, and from the point to where it leaves.
+    /// Zone on the first path: arc lengths from its entry to the point and from the
+    /// point to its exit (see [`ConflictOptions::zone_radius`]).
     pub zone_a: [f64; 2],
     /// Zone on the second path.
     pub zone_b: [f64; 2],
 }
 
-/// Arc lengths `[before, after]` from `s` along `path` to where the path leaves the
-/// disc of radius `r` around `c` (clamped to the path's ends).
-fn zone_extent(path: &Polyline, s: f64, c: Point, r: f64) -> [f64; 2] {
-    let out = |x: f64| (path.point_at(x) - c).norm() >= r;
-    let walk = |dir: f64| -> f64 {
-        let limit = if dir < 0.0 { s } else { path.length() - s };
-        let stepl = 0.05;
-        let mut d = 0.0;
-        while d < limit {
-            let next = (d + stepl).min(limit);
-            if out(s + dir * next) {
-                let (mut lo, mut hi) = (d, next);
-                for _ in 0..40 {
-                    let m = 0.5 * (lo + hi);
-                    if out(s + dir * m) {
-                        hi = m;
-                    } else {
-                        lo = m;
-                    }
+/// Walks from `s` along `path` in direction `dir` (+1 / -1) while `inside(s')` holds and
+/// returns the arc length to where it stops (at most `limit`, the path's end included).
+fn extent(path: &Polyline, s: f64, dir: f64, limit: f64, inside: impl Fn(f64) -> bool) -> f64 {
+    let limit = limit.min(if dir < 0.0 { s } else { path.length() - s }).max(0.0);
+    let step_len = 0.1;
+    let mut d = 0.0;
+    while d < limit {
+        let next = (d + step_len).min(limit);
+        if !inside(s + dir * next) {
+            let (mut lo, mut hi) = (d, next);
+            for _ in 0..30 {
+                let m = 0.5 * (lo + hi);
+                if inside(s + dir * m) {
+                    lo = m;
+                } else {
+                    hi = m;
                 }
-                return hi;
             }
-            d = next;
+            return hi;
         }
-        limit.max(0.0)
+        d = next;
+    }
+    limit
+}
+
+/// Distance from the segment `p -> q` to the rectangle of half-sizes `hl` x `hw`
+/// centred at `c` with heading `h`; 0 if they intersect.
+fn segment_rect_distance(p: Point, q: Point, c: Point, h: f64, hl: f64, hw: f64) -> f64 {
+    let (cos, sin) = (h.cos(), h.sin());
+    let local = |x: Point| {
+        let d = x - c;
+        Point::new(d.x * cos + d.y * sin, -d.x * sin + d.y * cos)
     };
-    [walk(-1.0), walk(1.0)]
+    let (p, q) = (local(p), local(q));
+    // Liang-Barsky clipping: does the segment meet the box?
+    let d = q - p;
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    let mut meets = true;
+    for (dp, lo, hi, p0) in [(d.x, -hl, hl, p.x), (d.y, -hw, hw, p.y)] {
+        if dp.abs() < 1e-12 {
+            if p0 < lo || p0 > hi {
+                meets = false;
+            }
+        } else {
+            let (a, b) = ((lo - p0) / dp, (hi - p0) / dp);
+            t0 = t0.max(a.min(b));
+            t1 = t1.min(a.max(b));
+        }
+    }
+    if meets && t0 <= t1 {
+        return 0.0;
+    }
+    let box_dist = |x: Point| Point::new((x.x.abs() - hl).max(0.0), (x.y.abs() - hw).max(0.0)).norm();
+    let seg_dist = |x: Point| {
+        let len2 = d.norm_squared();
+        let u = if len2 > 0.0 { ((x - p).dot(&d) / len2).clamp(0.0, 1.0) } else { 0.0 };
+        (x - (p + d * u)).norm()
+    };
+    let corners = [Point::new(hl, hw), Point::new(hl, -hw), Point::new(-hl, hw), Point::new(-hl, -hw)];
+    corners.iter().map(|&k| seg_dist(k)).chain([box_dist(p), box_dist(q)]).fold(f64::INFINITY, f64::min)
+}
+
+/// The zone of a conflict point on path `a`: arc lengths `[before, after]` from the
+/// point at `s` over which a vehicle's footprint (`limits.length` x `limits.width`)
+/// reaches into the lane of the other path `b` (its centre line widened by half a
+/// width), and at least the disc of radius `zone_radius`. `after_shared` = the paths go
+/// on together after the point (a merge): the zone ends at the disc's edge there.
+fn conflict_zone(a: &Polyline, s: f64, b: &Polyline, s_b: f64, point: Point, opts: &ConflictOptions, after_shared: bool) -> [f64; 2] {
+    let (hl, hw) = (opts.limits.length / 2.0, opts.limits.width / 2.0);
+    let reach = 25.0;
+    let near_b: Vec<(Point, Point)> =
+        b.segments().filter(|(_, q, sq)| *sq <= s_b + reach && sq + (q - b.point_at(*sq)).norm() >= s_b - reach).map(|(p, q, _)| (p, q)).collect();
+    let touches = |x: f64| {
+        let c = a.point_at(x);
+        let h = a.heading_at(x);
+        near_b.iter().any(|&(p, q)| segment_rect_distance(p, q, c, h, hl, hw) < hw)
+    };
+    let disc = |x: f64| (a.point_at(x) - point).norm() < opts.zone_radius;
+    let before = extent(a, s, -1.0, reach, &touches).max(extent(a, s, -1.0, reach, &disc));
+    let after = if after_shared {
+        extent(a, s, 1.0, reach, &disc)
+    } else {
+        extent(a, s, 1.0, reach, &touches).max(extent(a, s, 1.0, reach, &disc))
+    };
+    [before, after]
 }
 
 /// A stretch where two paths share a lane: `[a_start, a_end]` on the first path
@@ -225,7 +285,8 @@ pub fn pair_geometry(a: &Polyline, b: &Polyline, opts: &ConflictOptions) -> Pair
             if in_shared(s_a) || conflicts.iter().any(|c| (c.point - point).norm() < 1.0) {
                 continue;
             }
-            let (zone_a, zone_b) = (zone_extent(a, s_a, point, opts.zone_radius), zone_extent(b, s_b, point, opts.zone_radius));
+            let zone_a = conflict_zone(a, s_a, b, s_b, point, opts, false);
+            let zone_b = conflict_zone(b, s_b, a, s_a, point, opts, false);
             conflicts.push(PathConflict { kind: ConflictKind::Crossing, point, s_a, s_b, zone_a, zone_b });
         }
     }
@@ -238,8 +299,8 @@ pub fn pair_geometry(a: &Polyline, b: &Polyline, opts: &ConflictOptions) -> Pair
                 point,
                 s_a: sec.a_start,
                 s_b: sec.b_start,
-                zone_a: zone_extent(a, sec.a_start, point, opts.zone_radius),
-                zone_b: zone_extent(b, sec.b_start, point, opts.zone_radius),
+                zone_a: conflict_zone(a, sec.a_start, b, sec.b_start, point, opts, true),
+                zone_b: conflict_zone(b, sec.b_start, a, sec.a_start, point, opts, true),
             });
         }
     }
@@ -288,7 +349,7 @@ pub struct Conflict {
     /// Free-flow arrival time of `b` (s).
     pub eta_b: f64,
     /// `a`'s zone around the point: arc lengths from entering it to the point and from
-    /// the point to leaving it (the disc of radius `zone_radius`, measured along the path).
+    /// the point to leaving it, along its path (see [`ConflictOptions::zone_radius`]).
     pub zone_a: [f64; 2],
     /// `b`'s zone.
     pub zone_b: [f64; 2],
