@@ -36,7 +36,7 @@ use std::collections::{HashMap, HashSet};
 
 use serde::{Deserialize, Serialize};
 
-use crate::conflict::{ConflictKind, Situation};
+use crate::conflict::{ConflictKind, Situation, EDGE_TOLERANCE};
 use crate::error::{CoreError, CoreResult};
 use crate::kinematics::{step, Limits};
 
@@ -118,7 +118,8 @@ pub struct TargetTime {
     /// Earliest allowed zone entry from the schedule, if this vehicle waits here.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub not_before: Option<f64>,
-    /// Planned zone entry (0 if already inside); `None` beyond the horizon.
+    /// Planned zone entry (0 if already inside; waiting at the edge is not entering);
+    /// `None` beyond the horizon.
     pub enter: Option<f64>,
     /// Planned passing of the point itself.
     pub pass: Option<f64>,
@@ -352,7 +353,7 @@ impl<'a> Planner<'a> {
     /// Whether a vehicle at distance `enter` from a zone entry is inside it; one
     /// waiting exactly at the zone's edge is not.
     fn inside(enter: f64) -> bool {
-        enter < -crate::conflict::EDGE_TOLERANCE
+        enter < -EDGE_TOLERANCE
     }
 
     /// Precedence edges that reality imposes whatever the order: `(first, second)`.
@@ -389,7 +390,7 @@ impl<'a> Planner<'a> {
         if o.strict_consecutive {
             if let (Some(&p), Some(bk)) = (self.sequence.last(), self.vehs[k].reference) {
                 if let (Some(tp), Some(bp)) = (&self.trajs[p], self.vehs[p].reference) {
-                    let e = tp.time_at(bp, o.dt, o.limits.v_max).map_or(f64::INFINITY, |x| x + gap_to);
+                    let e = tp.time_at(bp + EDGE_TOLERANCE, o.dt, o.limits.v_max).map_or(f64::INFINITY, |x| x + gap_to);
                     holds.push((usize::MAX, Hold { b: bk, e }));
                 }
             }
@@ -533,7 +534,7 @@ impl<'a> Planner<'a> {
                         distance: c.d,
                         first: c.other_cleared.is_none() && pos.get(&c.other).is_some_and(|&pj| pos[&k] < pj),
                         not_before: holds.iter().find(|(i, _)| *i == ci).map(|(_, h)| h.e).filter(|e| e.is_finite()),
-                        enter: traj.time_at(c.enter, o.dt, o.limits.v_max),
+                        enter: traj.time_at(c.enter + EDGE_TOLERANCE, o.dt, o.limits.v_max),
                         pass: traj.time_at(c.d, o.dt, o.limits.v_max),
                         exit: traj.time_at(c.exit, o.dt, o.limits.v_max),
                     })

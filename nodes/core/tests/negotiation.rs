@@ -1,0 +1,245 @@
+//! The negotiation protocol through its public API: round counting, renegotiation with
+//! the violations stated, the fallback after 20 renegotiations, the deterministic
+//! reasoner's decisions.
+
+use std::sync::Mutex;
+
+use async_trait::async_trait;
+use v2x_core::conflict::{Conflict, ConflictKind, LeaderFollower, Situation, VehicleInfo};
+use v2x_core::negotiation::validate::{check_global, check_order, Violation};
+use v2x_core::negotiation::{
+    block_on, negotiate_global, negotiate_group, ConsistencyReply, ConsistencyRequest, GlobalEntry, GlobalOrderReply,
+    GlobalOrderRequest, GroupOrder, NegotiationOptions, PairDecision, Reasoner, ReasonerError, ResolveReply,
+    ResolveRequest, RuleReasoner, ViewpointReply, ViewpointRequest,
+};
+
+fn veh(id: &str, eta: f64) -> VehicleInfo {
+    VehicleInfo { id: id.into(), position: [0.0, 0.0], speed: 8.0, to_stop_line: Some(40.0), clear_distance: 70.0, eta }
+}
+
+fn crossing(a: &str, b: &str, da: f64, db: f64) -> Conflict {
+    Conflict {
+        a: a.into(),
+        b: b.into(),
+        kind: ConflictKind::Crossing,
+        point: [0.0, 0.0],
+        dist_a: da,
+        dist_b: db,
+        eta_a: da / 8.0,
+        eta_b: db / 8.0,
+        zone_a: [3.5, 3.5],
+        zone_b: [3.5, 3.5],
+        cleared_a: None,
+        cleared_b: None,
+    }
+}
+
+/// Three vehicles, every pair in conflict.
+fn triangle() -> Situation {
+    Situation {
+        vehicles: vec![veh("a", 5.0), veh("b", 5.5), veh("c", 6.0)],
+        conflicts: vec![crossing("a", "b", 45.0, 47.0), crossing("b", "c", 46.0, 48.0), crossing("c", "a", 47.0, 49.0)],
+        leader_follower: vec![],
+        zone_radius: 3.5,
+    }
+}
+
+fn ids(v: &[&str]) -> Vec<String> {
+    v.iter().map(|s| s.to_string()).collect()
+}
+
+/// Votes the cyclic a < b < c < a everywhere and resolves with the same cycle; its
+/// global orders always leave a vehicle out.
+#[derive(Default)]
+struct Stubborn {
+    resolve_requests: Mutex<Vec<ResolveRequest>>,
+    global_requests: Mutex<Vec<GlobalOrderRequest>>,
+}
+
+fn cyclic(a: &str, b: &str) -> PairDecision {
+    let rank = |x: &str| match x {
+        "a" => 0,
+        "b" => 1,
+        _ => 2,
+    };
+    // a before b, b before c, c before a.
+    let (first, second) = if (rank(b) + 3 - rank(a)) % 3 == 1 { (a, b) } else { (b, a) };
+    PairDecision::new(first, second)
+}
+
+#[async_trait]
+impl Reasoner for Stubborn {
+    fn name(&self) -> &str {
+        "stubborn"
+    }
+    async fn viewpoint(&self, req: &ViewpointRequest) -> Result<ViewpointReply, ReasonerError> {
+        Ok(ViewpointReply { decisions: req.pairs.iter().map(|p| cyclic(&p.a, &p.b)).collect(), reason: String::new() })
+    }
+    async fn classify(&self, req: &ConsistencyRequest) -> Result<ConsistencyReply, ReasonerError> {
+        RuleReasoner::default().classify(req).await
+    }
+    async fn resolve(&self, req: &ResolveRequest) -> Result<ResolveReply, ReasonerError> {
+        self.resolve_requests.lock().unwrap().push(req.clone());
+        Ok(ResolveReply { decisions: req.disputed.iter().map(|p| cyclic(&p.a, &p.b)).collect(), reason: String::new() })
+    }
+    async fn global_order(&self, req: &GlobalOrderRequest) -> Result<GlobalOrderReply, ReasonerError> {
+        self.global_requests.lock().unwrap().push(req.clone());
+        let mut order: Vec<GlobalEntry> =
+            req.groups.iter().flat_map(|g| g.order.iter().map(|id| GlobalEntry { id: id.clone(), group: g.group })).collect();
+        order.pop();
+        Ok(GlobalOrderReply { order, reason: String::new() })
+    }
+}
+
+#[test]
+fn a_reasoner_that_keeps_answering_with_a_cycle_ends_in_the_fallback() {
+    let sit = triangle();
+    let r = Stubborn::default();
+    let opts = NegotiationOptions::default();
+    let out = block_on(negotiate_group(&r, 0, &ids(&["a", "b", "c"]), &sit, &opts)).unwrap();
+    assert!(out.fallback);
+    assert_eq!(out.rounds, 21);
+    assert_eq!(out.violations.len(), 21);
+    assert!(out.violations.iter().all(|v| matches!(&v[..], [Violation::Cycle { .. }])), "{:?}", out.violations);
+    // The exact pairs a<b and b<c are kept; c<a would close the cycle and was disputed.
+    assert_eq!(out.order, ids(&["a", "b", "c"]));
+    assert!(check_order(&ids(&["a", "b", "c"]), &out.order, &[]).is_empty());
+    // Each renegotiation states the previous violations.
+    let reqs = r.resolve_requests.lock().unwrap();
+    assert_eq!(reqs.len(), 21);
+    assert!(reqs[0].violations.is_empty() && reqs[0].round == 1);
+    assert!(matches!(&reqs[20].violations[..], [Violation::Cycle { .. }]) && reqs[20].round == 21);
+    // 3 viewpoints + 1 classification + 21 resolutions.
+    assert_eq!(out.reasoner_calls, 25);
+}
+
+#[test]
+fn renegotiation_limit_is_configurable_and_counts_rounds() {
+    let sit = triangle();
+    let r = Stubborn::default();
+    let opts = NegotiationOptions { max_renegotiations: 3, ..NegotiationOptions::default() };
+    let out = block_on(negotiate_group(&r, 0, &ids(&["a", "b", "c"]), &sit, &opts)).unwrap();
+    assert_eq!((out.rounds, out.fallback), (4, true));
+}
+
+/// Answers the global order wrong once, then right.
+struct LearnsOnce {
+    calls: Mutex<u32>,
+}
+
+#[async_trait]
+impl Reasoner for LearnsOnce {
+    fn name(&self) -> &str {
+        "learns-once"
+    }
+    async fn viewpoint(&self, req: &ViewpointRequest) -> Result<ViewpointReply, ReasonerError> {
+        RuleReasoner::default().viewpoint(req).await
+    }
+    async fn classify(&self, req: &ConsistencyRequest) -> Result<ConsistencyReply, ReasonerError> {
+        RuleReasoner::default().classify(req).await
+    }
+    async fn resolve(&self, req: &ResolveRequest) -> Result<ResolveReply, ReasonerError> {
+        RuleReasoner::default().resolve(req).await
+    }
+    async fn global_order(&self, req: &GlobalOrderRequest) -> Result<GlobalOrderReply, ReasonerError> {
+        let n = {
+            let mut n = self.calls.lock().unwrap();
+            *n += 1;
+            *n
+        };
+        if n == 1 {
+            // Reverses group 0.
+            let order = vec![
+                GlobalEntry { id: "b".into(), group: 0 },
+                GlobalEntry { id: "a".into(), group: 0 },
+                GlobalEntry { id: "c".into(), group: 1 },
+            ];
+            return Ok(GlobalOrderReply { order, reason: String::new() });
+        }
+        assert_eq!(req.round, 2);
+        assert!(req.violations.contains(&Violation::IntraOrderViolated { group: 0, first: "a".into(), second: "b".into() }));
+        RuleReasoner::default().global_order(req).await
+    }
+}
+
+#[test]
+fn global_negotiation_renegotiates_with_the_violation_stated() {
+    let sit = triangle();
+    let groups = vec![GroupOrder { group: 0, order: ids(&["a", "b"]) }, GroupOrder { group: 1, order: ids(&["c"]) }];
+    let r = LearnsOnce { calls: Mutex::new(0) };
+    let out = block_on(negotiate_global(&r, &groups, &sit, &NegotiationOptions::default())).unwrap();
+    assert_eq!((out.rounds, out.fallback, out.reasoner_calls), (2, false, 2));
+    assert_eq!(out.violations.len(), 1);
+    assert!(check_global(&groups, &out.order, &[], &[]).is_empty());
+}
+
+#[test]
+fn global_fallback_keeps_the_groups_and_leaders() {
+    let mut sit = triangle();
+    sit.leader_follower.push(LeaderFollower { leader: "c".into(), follower: "a".into(), gap: 10.0, shared_ahead: 50.0 });
+    let groups = vec![GroupOrder { group: 0, order: ids(&["a", "b"]) }, GroupOrder { group: 1, order: ids(&["c"]) }];
+    let r = Stubborn::default();
+    let out = block_on(negotiate_global(&r, &groups, &sit, &NegotiationOptions::default())).unwrap();
+    assert_eq!((out.rounds, out.fallback), (21, true));
+    assert!(out.violations.iter().all(|v| v.contains(&Violation::Omitted { id: "c".into() })));
+    let order: Vec<&str> = out.order.iter().map(|e| e.id.as_str()).collect();
+    assert_eq!(order, vec!["c", "a", "b"]);
+}
+
+#[test]
+fn cyclic_group_orders_and_leaders_waive_an_intra_priority() {
+    // Group 0 says a before b, group 1 says c before d, but d leads a and b leads c.
+    let mut sit = triangle();
+    sit.vehicles.push(veh("d", 7.0));
+    sit.conflicts = vec![crossing("a", "b", 40.0, 42.0), crossing("c", "d", 44.0, 46.0)];
+    sit.leader_follower = vec![
+        LeaderFollower { leader: "d".into(), follower: "a".into(), gap: 10.0, shared_ahead: 50.0 },
+        LeaderFollower { leader: "b".into(), follower: "c".into(), gap: 10.0, shared_ahead: 50.0 },
+    ];
+    let groups = vec![GroupOrder { group: 0, order: ids(&["a", "b"]) }, GroupOrder { group: 1, order: ids(&["c", "d"]) }];
+    let out = block_on(negotiate_global(&RuleReasoner::default(), &groups, &sit, &NegotiationOptions::default())).unwrap();
+    assert_eq!(out.waived, vec![PairDecision::new("c", "d")]);
+    assert!(!out.fallback);
+    let order: Vec<&str> = out.order.iter().map(|e| e.id.as_str()).collect();
+    let pos = |x: &str| order.iter().position(|y| *y == x).unwrap();
+    assert!(pos("d") < pos("a") && pos("b") < pos("c") && pos("a") < pos("b"));
+}
+
+#[test]
+fn lone_vehicles_and_single_groups_need_no_rounds() {
+    let sit = triangle();
+    let r = RuleReasoner::default();
+    let opts = NegotiationOptions::default();
+    let lone = block_on(negotiate_group(&r, 0, &ids(&["a"]), &sit, &opts)).unwrap();
+    assert_eq!((lone.rounds, lone.reasoner_calls, lone.order.clone()), (0, 0, ids(&["a"])));
+    let one = block_on(negotiate_global(&r, &[GroupOrder { group: 0, order: ids(&["b", "a"]) }], &sit, &opts)).unwrap();
+    assert_eq!((one.rounds, one.reasoner_calls), (0, 0));
+    assert!(block_on(negotiate_group(&r, 0, &ids(&["a", "zz"]), &sit, &opts)).is_err());
+}
+
+#[test]
+fn rule_reasoner_self_interest_and_resolution() {
+    // a arrives 0.25 s before b: both want to go first (margin 1 s): no consensus.
+    let sit = Situation {
+        vehicles: vec![veh("a", 5.0), veh("b", 5.25)],
+        conflicts: vec![crossing("a", "b", 40.0, 42.0)],
+        leader_follower: vec![],
+        zone_radius: 3.5,
+    };
+    let r = RuleReasoner::default();
+    let out = block_on(negotiate_group(&r, 0, &ids(&["a", "b"]), &sit, &NegotiationOptions::default())).unwrap();
+    assert_eq!(out.rounds, 1);
+    assert!(!out.fallback);
+    assert_eq!(out.pairs[0].consistency, v2x_core::negotiation::Consistency::None);
+    // Resolution: the earlier arrival first is the least delay here.
+    assert_eq!(out.order, ids(&["a", "b"]));
+    // With b 2 s later, b concedes: exact consensus, no resolution call.
+    let mut late = sit.clone();
+    late.conflicts[0].eta_b = 7.5;
+    let out = block_on(negotiate_group(&r, 0, &ids(&["a", "b"]), &late, &NegotiationOptions::default())).unwrap();
+    assert_eq!(out.pairs[0].consistency, v2x_core::negotiation::Consistency::Exact);
+    assert_eq!(out.reasoner_calls, 3);
+    // Deterministic: same input, same output.
+    let again = block_on(negotiate_group(&r, 0, &ids(&["a", "b"]), &late, &NegotiationOptions::default())).unwrap();
+    assert_eq!(out, again);
+}
