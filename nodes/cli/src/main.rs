@@ -3,6 +3,7 @@
 //! Every failure prints one line on stderr and exits with status 2.
 
 mod io;
+mod negotiate;
 mod pipeline;
 
 use std::process::ExitCode;
@@ -24,6 +25,8 @@ enum Command {
     Mam(pipeline::MamArgs),
     /// Cooperative group division of a scene.
     Group(pipeline::GroupArgs),
+    /// Conflicts, pass-order negotiation (ivd, ign, iign) and plans of a scene.
+    Negotiate(negotiate::NegotiateArgs),
 }
 
 fn main() -> ExitCode {
@@ -41,6 +44,7 @@ fn main() -> ExitCode {
         Command::Influence(args) => pipeline::influence(args),
         Command::Mam(args) => pipeline::mam(args),
         Command::Group(args) => pipeline::group(args),
+        Command::Negotiate(args) => negotiate::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -84,3 +84,62 @@ fn bad_input_is_one_line_and_exit_2() {
     fails_with(&["influence", "--input", "/nonexistent/scene.json"], "", "reading");
     fails_with(&["influence", "--input", "-"], "{not json", "malformed");
 }
+
+// ---- v2x negotiate ----
+
+const CROSSING: &str = r#"{"vehicles":[
+ {"id":"a","x":2,"y":60,"vx":0,"vy":-8.4,"entry":"south","turn":"left"},
+ {"id":"b","x":-55,"y":2,"vx":8.4,"vy":0,"entry":"west","turn":"straight"},
+ {"id":"c","x":2,"y":75,"vx":0,"vy":-8.4,"entry":0,"turn":"straight"},
+ {"id":"d","x":0,"y":-40,"vx":0,"vy":8,"path":[[0,-40],[0,40]]}]}"#;
+
+#[test]
+fn negotiate_iign_has_the_documented_shape() {
+    let v = ok_json(&["negotiate", "--mode", "iign", "--groups", "a,b;c,d", "--input", "-"], CROSSING);
+    assert_eq!(v["groups"], serde_json::json!([["a", "b"], ["c", "d"]]));
+    let intra = v["intra"].as_array().unwrap();
+    assert_eq!(intra.len(), 2);
+    for g in intra {
+        assert!(g["rounds"].as_u64().unwrap() >= 1);
+        for p in g["pairs"].as_array().unwrap() {
+            assert!(["exact", "basic", "none"].contains(&p["consistency"].as_str().unwrap()));
+        }
+    }
+    let mut ids: Vec<&str> = v["global"].as_array().unwrap().iter().map(|e| e["id"].as_str().unwrap()).collect();
+    let pos = |x: &str| ids.iter().position(|y| *y == x).unwrap();
+    // c follows a on the south approach.
+    assert_eq!(v["leader_follower"][0]["leader"], "a");
+    assert_eq!(v["leader_follower"][0]["follower"], "c");
+    assert!(pos("a") < pos("c"));
+    ids.sort();
+    assert_eq!(ids, vec!["a", "b", "c", "d"]);
+    let c0 = &v["conflicts"][0];
+    for key in ["a", "b", "kind", "point", "dist_a", "dist_b"] {
+        assert!(!c0[key].is_null(), "conflict lacks {key}");
+    }
+    assert_eq!(v["fallback"], false);
+    let plan = v["plan"].as_array().unwrap();
+    assert_eq!(plan.len(), 4);
+    assert!(plan.iter().all(|p| p["accel"].is_f64() && p["targets"].is_array()));
+}
+
+#[test]
+fn negotiate_ivd_and_ign_have_no_global_order() {
+    let ivd = ok_json(&["negotiate", "--mode", "ivd", "--input", "-"], CROSSING);
+    assert!(ivd["global"].is_null());
+    assert_eq!(ivd["beliefs"].as_array().unwrap().len(), 4);
+    let ign = ok_json(&["negotiate", "--mode", "ign", "--dt-safe", "2", "--input", "-"], CROSSING);
+    assert!(ign["global"].is_null());
+    assert_eq!(ign["dt_safe"], 2.0);
+}
+
+#[test]
+fn negotiate_rejects_bad_input_with_one_line() {
+    let no_route = r#"{"vehicles":[{"id":"a","x":2,"y":60,"vx":0,"vy":-8}]}"#;
+    fails_with(&["negotiate", "--mode", "iign", "--input", "-"], no_route, "neither");
+    let bad_turn = r#"{"vehicles":[{"id":"a","x":2,"y":60,"vx":0,"vy":-8,"entry":0,"turn":"back"}]}"#;
+    fails_with(&["negotiate", "--mode", "iign", "--input", "-"], bad_turn, "unknown turn");
+    fails_with(&["negotiate", "--mode", "fast", "--input", "-"], CROSSING, "mode");
+    fails_with(&["negotiate", "--mode", "iign", "--groups", "a,b", "--input", "-"], CROSSING, "in no group");
+    fails_with(&["negotiate", "--mode", "iign", "--dt-safe=-1", "--input", "-"], CROSSING, "dt-safe");
+}

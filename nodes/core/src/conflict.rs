@@ -181,11 +181,11 @@ fn conflict_zone(a: &Polyline, s: f64, b: &Polyline, s_b: f64, point: Point, opt
         near_b.iter().any(|&(p, q)| segment_rect_distance(p, q, c, h, hl, hw) < hw)
     };
     let disc = |x: f64| (a.point_at(x) - point).norm() < opts.zone_radius;
-    let before = extent(a, s, -1.0, reach, &touches).max(extent(a, s, -1.0, reach, &disc));
+    let before = extent(a, s, -1.0, reach, touches).max(extent(a, s, -1.0, reach, disc));
     let after = if after_shared {
-        extent(a, s, 1.0, reach, &disc)
+        extent(a, s, 1.0, reach, disc)
     } else {
-        extent(a, s, 1.0, reach, &touches).max(extent(a, s, 1.0, reach, &disc))
+        extent(a, s, 1.0, reach, touches).max(extent(a, s, 1.0, reach, disc))
     };
     [before, after]
 }
