@@ -362,6 +362,27 @@ pub struct Conflict {
 }
 
 impl Conflict {
+    /// A crossing at the origin with zones of the default radius on both sides and
+    /// arrival times at a constant `speed`: for synthetic situations.
+    pub fn crossing(a: &str, b: &str, dist_a: f64, dist_b: f64, speed: f64) -> Self {
+        let r = ConflictOptions::default().zone_radius;
+        let eta = |d: f64| if speed > 0.0 { d.max(0.0) / speed } else { 0.0 };
+        Self {
+            a: a.to_string(),
+            b: b.to_string(),
+            kind: ConflictKind::Crossing,
+            point: [0.0, 0.0],
+            dist_a,
+            dist_b,
+            eta_a: eta(dist_a),
+            eta_b: eta(dist_b),
+            zone_a: [r, r],
+            zone_b: [r, r],
+            cleared_a: None,
+            cleared_b: None,
+        }
+    }
+
     /// `(distance to zone entry, distance to zone exit)` of `id`, if it is in the pair.
     pub fn zone_of(&self, id: &str) -> Option<(f64, f64)> {
         if self.a == id {

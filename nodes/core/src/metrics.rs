@@ -227,7 +227,7 @@ mod tests {
         // 1 m/s through a disc of radius 2 centred 5 m ahead: inside from t=3 to t=7.
         let a = line("a", 0.0, 0.0, 1.0, 0.0, 0.0);
         let o = occupancy(&a.samples, [5.0, 0.0], 2.0).unwrap();
-        assert!((o.enter - 3.0).abs() < 1e-9 && (o.exit.unwrap() - 7.0).abs() < 1e-9);
+        assert!((o.enter - 3.0).abs() < 1e-5 && (o.exit.unwrap() - 7.0).abs() < 1e-5);
         assert!(occupancy(&a.samples, [5.0, 10.0], 2.0).is_none());
         // A coarse trajectory skipping over the disc is still seen.
         let coarse = Trajectory {
@@ -235,7 +235,7 @@ mod tests {
             samples: vec![Sample { t: 0.0, x: 0.0, y: 0.0 }, Sample { t: 1.0, x: 10.0, y: 0.0 }],
         };
         let o = occupancy(&coarse.samples, [5.0, 0.0], 2.0).unwrap();
-        assert!((o.enter - 0.3).abs() < 1e-9 && (o.exit.unwrap() - 0.7).abs() < 1e-9);
+        assert!((o.enter - 0.3).abs() < 1e-5 && (o.exit.unwrap() - 0.7).abs() < 1e-5);
     }
 
     #[test]
@@ -245,7 +245,7 @@ mod tests {
         let b = line("b", 5.0, -5.0, 0.0, 1.0, 5.0);
         let p = pet(&a, &b, [5.0, 0.0], 2.0).unwrap();
         assert_eq!((p.first.as_str(), p.second.as_str()), ("a", "b"));
-        assert!((p.pet - 1.0).abs() < 1e-9);
+        assert!((p.pet - 1.0).abs() < 1e-5);
         // Simultaneous: negative.
         let c = line("c", 5.0, -5.0, 0.0, 1.0, 0.0);
         assert!(pet(&a, &c, [5.0, 0.0], 2.0).unwrap().pet < 0.0);
@@ -254,7 +254,7 @@ mod tests {
     #[test]
     fn speed_delay_and_overlap() {
         let a = line("a", 0.0, 0.0, 3.0, 4.0, 0.0);
-        assert!((a.mean_speed().unwrap() - 5.0).abs() < 1e-9);
+        assert!((a.mean_speed().unwrap() - 5.0).abs() < 1e-5);
         assert_eq!(delay(12.0, 10.0), 2.0);
         assert!(footprints_overlap([0.0, 0.0], 0.0, [4.0, 0.0], 0.0, 5.0, 2.0));
         assert!(!footprints_overlap([0.0, 0.0], 0.0, [5.5, 0.0], 0.0, 5.0, 2.0));

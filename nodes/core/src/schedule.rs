@@ -204,7 +204,7 @@ pub fn optimal(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::conflict::{Conflict, ConflictKind, VehicleInfo};
+    use crate::conflict::{Conflict, VehicleInfo};
     use crate::planner::plan;
 
     fn veh(id: &str, speed: f64, eta: f64) -> VehicleInfo {
@@ -212,20 +212,7 @@ mod tests {
     }
 
     fn conflict(a: &str, b: &str, da: f64, db: f64) -> Conflict {
-        Conflict {
-            a: a.into(),
-            b: b.into(),
-            kind: ConflictKind::Crossing,
-            point: [0.0, 0.0],
-            dist_a: da,
-            dist_b: db,
-            eta_a: 0.0,
-            eta_b: 0.0,
-            zone_a: [3.5, 3.5],
-            zone_b: [3.5, 3.5],
-            cleared_a: None,
-            cleared_b: None,
-        }
+        Conflict::crossing(a, b, da, db, 0.0)
     }
 
     fn permutations(v: &[String]) -> Vec<Vec<String>> {

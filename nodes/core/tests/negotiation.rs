@@ -5,7 +5,7 @@
 use std::sync::Mutex;
 
 use async_trait::async_trait;
-use v2x_core::conflict::{Conflict, ConflictKind, LeaderFollower, Situation, VehicleInfo};
+use v2x_core::conflict::{Conflict, LeaderFollower, Situation, VehicleInfo};
 use v2x_core::negotiation::validate::{check_global, check_order, Violation};
 use v2x_core::negotiation::{
     block_on, negotiate_global, negotiate_group, ConsistencyReply, ConsistencyRequest, GlobalEntry, GlobalOrderReply,
@@ -18,20 +18,7 @@ fn veh(id: &str, eta: f64) -> VehicleInfo {
 }
 
 fn crossing(a: &str, b: &str, da: f64, db: f64) -> Conflict {
-    Conflict {
-        a: a.into(),
-        b: b.into(),
-        kind: ConflictKind::Crossing,
-        point: [0.0, 0.0],
-        dist_a: da,
-        dist_b: db,
-        eta_a: da / 8.0,
-        eta_b: db / 8.0,
-        zone_a: [3.5, 3.5],
-        zone_b: [3.5, 3.5],
-        cleared_a: None,
-        cleared_b: None,
-    }
+    Conflict::crossing(a, b, da, db, 8.0)
 }
 
 /// Three vehicles, every pair in conflict.
