@@ -225,13 +225,14 @@ fn check(n: usize, seeds: std::ops::Range<u64>) {
     assert!(total_pairs > 0, "the scenes must contain conflicts");
 }
 
+/// One scene, for diagnosis: `CL_N=8 CL_SEED=4 CL_DEBUG=1 [CL_WATCH=c1] cargo test
+/// --test closed_loop one_scene -- --ignored --nocapture`.
 #[test]
 #[ignore]
-fn debug_one() {
-    let n: usize = std::env::var("CL_N").unwrap().parse().unwrap();
-    let seed: u64 = std::env::var("CL_SEED").unwrap().parse().unwrap();
-    let o = run(n, seed);
-    eprintln!("min pet {} overlaps {} unfinished {}", o.min_pet, o.overlaps, o.unfinished);
+fn one_scene() {
+    let n: usize = std::env::var("CL_N").map_or(4, |v| v.parse().expect("CL_N is a number"));
+    let seed: u64 = std::env::var("CL_SEED").map_or(0, |v| v.parse().expect("CL_SEED is a number"));
+    check(n, seed..seed + 1);
 }
 
 #[test]
