@@ -954,6 +954,59 @@ mod tests {
     }
 
     #[test]
+    fn zones_cover_the_footprints() {
+        let opts = ConflictOptions::default();
+        // Right angle: exactly (length + width) / 2 on both sides.
+        let g = pair_geometry(&builtin(0, Turn::Straight).path, &builtin(1, Turn::Straight).path, &opts);
+        for z in [g.conflicts[0].zone_a, g.conflicts[0].zone_b] {
+            assert!((z[0] - 3.5).abs() < 0.01 && (z[1] - 3.5).abs() < 0.01, "{z:?}");
+        }
+        // Two left turns cross at about 64 deg: longer zones.
+        let g = pair_geometry(&builtin(1, Turn::Left).path, &builtin(2, Turn::Left).path, &opts);
+        assert_eq!(g.conflicts.len(), 1);
+        assert!(g.conflicts[0].zone_a[0] > 3.6 && g.conflicts[0].zone_a[1] > 4.0, "{:?}", g.conflicts[0]);
+        // Before a merge the converging lanes need room; after it only the disc.
+        let g = pair_geometry(&builtin(0, Turn::Right).path, &builtin(2, Turn::Left).path, &opts);
+        let m = g.conflicts.iter().find(|c| c.kind == ConflictKind::Merge).unwrap();
+        assert!(m.zone_a[0] > 3.5 && (m.zone_a[1] - 3.5).abs() < 0.01, "{m:?}");
+    }
+
+    #[test]
+    fn tracked_exits_keep_the_conflict_until_both_left() {
+        let routes =
+            vec![("a".to_string(), builtin(0, Turn::Straight)), ("b".to_string(), builtin(1, Turn::Straight))];
+        let map = ConflictMap::new(routes, ConflictOptions::default()).unwrap();
+        let at = |sa: f64| vec![Progress { id: "a".into(), s: sa, speed: 8.0 }, Progress { id: "b".into(), s: 40.0, speed: 0.0 }];
+        let mut tracker = ExitTracker::new();
+        tracker.observe(&map, 0.0, &at(100.0));
+        tracker.observe(&map, 2.0, &at(120.0));
+        let exit = map.path_conflicts("a", "b")[0];
+        let sit = map.situation_tracked(&at(120.0), &tracker, 3.0).unwrap();
+        assert_eq!(sit.conflicts.len(), 1);
+        let left_at = 2.0 * (exit.s_a + exit.zone_a[1] - 100.0) / 20.0;
+        assert!((sit.conflicts[0].cleared_a.unwrap() - (3.0 - left_at)).abs() < 1e-9);
+        assert!(map.situation_at(&at(120.0)).unwrap().conflicts.is_empty());
+    }
+
+    #[test]
+    fn forced_precedence_of_zone_holders() {
+        let mut sit = Situation {
+            vehicles: vec![
+                VehicleInfo { id: "a".into(), position: [0.0; 2], speed: 8.0, to_stop_line: None, clear_distance: 20.0, eta: 0.0 },
+                VehicleInfo { id: "b".into(), position: [0.0; 2], speed: 8.0, to_stop_line: None, clear_distance: 50.0, eta: 0.0 },
+            ],
+            conflicts: vec![Conflict::crossing("a", "b", 6.0, 40.0, 8.0)],
+            leader_follower: vec![],
+            zone_radius: 3.5,
+        };
+        // a is 2.5 m from the zone at 8 m/s: it cannot stop at 6 m/s^2 (5.3 m).
+        let f = sit.forced_precedence(6.0);
+        assert_eq!(f, vec![Precedence { first: "a".into(), second: "b".into(), reason: PrecedenceReason::Committed }]);
+        sit.conflicts[0].dist_a = 30.0;
+        assert!(sit.forced_precedence(6.0).is_empty());
+    }
+
+    #[test]
     fn situation_rejects_unknown_ids() {
         let map = ConflictMap::new(vec![("a".into(), builtin(0, Turn::Left))], ConflictOptions::default()).unwrap();
         assert!(matches!(

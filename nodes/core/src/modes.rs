@@ -244,3 +244,61 @@ pub async fn decide(
         stats,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::conflict::{Conflict, VehicleInfo};
+    use crate::negotiation::{block_on, RuleReasoner};
+
+    fn veh(id: &str, x: f64) -> VehicleInfo {
+        VehicleInfo { id: id.into(), position: [x, 0.0], speed: 8.0, to_stop_line: Some(40.0), clear_distance: 70.0, eta: 5.0 }
+    }
+
+    fn scene() -> Situation {
+        Situation {
+            vehicles: vec![veh("a", 0.0), veh("b", 50.0), veh("c", 120.0)],
+            conflicts: vec![Conflict::crossing("a", "b", 40.0, 41.0, 8.0), Conflict::crossing("b", "c", 42.0, 43.0, 8.0)],
+            leader_follower: vec![],
+            zone_radius: 3.5,
+        }
+    }
+
+    #[test]
+    fn modes_parse() {
+        assert_eq!("IIGN".parse::<Mode>().unwrap(), Mode::Iign);
+        assert_eq!("i&ign".parse::<Mode>().unwrap(), Mode::Iign);
+        assert!("x".parse::<Mode>().is_err());
+        assert_eq!(Mode::Ign.to_string(), "ign");
+    }
+
+    #[test]
+    fn ivd_sees_only_its_detect_range() {
+        let opts = DecisionOptions::default();
+        let d = block_on(decide(Mode::Ivd, &RuleReasoner::default(), &scene(), &[], &opts)).unwrap();
+        let vis = |id: &str| d.beliefs.iter().find(|b| b.vehicle == id).unwrap().visible.clone();
+        assert_eq!(vis("a"), vec!["a", "b"]);
+        assert_eq!(vis("b"), vec!["a", "b", "c"]);
+        assert_eq!(vis("c"), vec!["b", "c"]);
+        assert_eq!(d.plan.len(), 3);
+        assert_eq!(d.stats.total_rounds, 0);
+        // a and c each believe they go before b (self-interest within the margin).
+        let order = |id: &str| d.beliefs.iter().find(|b| b.vehicle == id).unwrap().order.clone();
+        assert_eq!(order("a")[0], "a");
+        assert_eq!(order("c")[0], "c");
+    }
+
+    #[test]
+    fn groups_must_partition_the_vehicles() {
+        let opts = DecisionOptions::default();
+        let r = RuleReasoner::default();
+        let g = |v: &[&[&str]]| v.iter().map(|g| g.iter().map(|s| s.to_string()).collect()).collect::<Vec<Vec<String>>>();
+        assert!(block_on(decide(Mode::Ign, &r, &scene(), &g(&[&["a", "b"]]), &opts)).is_err());
+        assert!(block_on(decide(Mode::Ign, &r, &scene(), &g(&[&["a", "b"], &["b", "c"]]), &opts)).is_err());
+        assert!(block_on(decide(Mode::Ign, &r, &scene(), &g(&[&["a", "b"], &["z", "c"]]), &opts)).is_err());
+        let d = block_on(decide(Mode::Iign, &r, &scene(), &g(&[&["a", "b"], &["c"]]), &opts)).unwrap();
+        assert_eq!(d.global.as_ref().unwrap().order.len(), 3);
+        assert_eq!(d.stats.intra_rounds, vec![1, 0]);
+        assert_eq!(d.stats.inter_rounds, 1);
+    }
+}
