@@ -21,6 +21,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{CoreError, CoreResult};
 use crate::kinematics::Limits;
 use crate::map::{Point, Polyline, Route};
+use crate::metrics::footprints_overlap;
 use crate::scene::VehicleState;
 
 /// Kind of conflict point.
@@ -45,12 +46,14 @@ pub struct ConflictOptions {
     pub heading_tolerance: f64,
     /// Least radius (m) of the conflict zone around a conflict point. A vehicle occupies
     /// the zone while its centre is within this distance of the point, or its footprint
-    /// (`limits.length` x `limits.width`) reaches into the other path's lane; before a
-    /// merge point the latter, after it only the disc. The default, (length + width) / 2
-    /// of a 5 m x 2 m car, is what a right-angle crossing needs; shallower crossings get
-    /// longer zones.
+    /// (`limits.length` x `limits.width`, grown by `clearance`) can overlap the other
+    /// vehicle's anywhere on the other path near the point; after a merge point only the
+    /// disc counts. The default, (length + width) / 2 of a 5 m x 2 m car, is about what a
+    /// right-angle crossing needs; shallower crossings get longer zones.
     pub zone_radius: f64,
-    /// Limits used for the free-flow arrival-time estimates.
+    /// Extra room (m) around each footprint when the zones are measured.
+    pub clearance: f64,
+    /// Limits used for the free-flow arrival-time estimates, and the vehicle size.
     pub limits: Limits,
 }
 
@@ -61,6 +64,7 @@ impl Default for ConflictOptions {
             shared_tolerance: 0.3,
             heading_tolerance: 30f64.to_radians(),
             zone_radius: 3.5,
+            clearance: 0.25,
             limits: Limits::default(),
         }
     }
@@ -78,8 +82,10 @@ impl ConflictOptions {
                 return Err(CoreError::Invalid(format!("conflict option {name} = {v} must be positive")));
             }
         }
-        if !(self.zone_radius.is_finite() && self.zone_radius >= 0.0) {
-            return Err(CoreError::Invalid(format!("zone_radius = {} must be >= 0", self.zone_radius)));
+        for (name, v) in [("zone_radius", self.zone_radius), ("clearance", self.clearance)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(CoreError::Invalid(format!("conflict option {name} = {v} must be >= 0")));
+            }
         }
         self.limits.validate()
     }
@@ -128,57 +134,27 @@ fn extent(path: &Polyline, s: f64, dir: f64, limit: f64, inside: impl Fn(f64) ->
     limit
 }
 
-/// Distance from the segment `p -> q` to the rectangle of half-sizes `hl` x `hw`
-/// centred at `c` with heading `h`; 0 if they intersect.
-fn segment_rect_distance(p: Point, q: Point, c: Point, h: f64, hl: f64, hw: f64) -> f64 {
-    let (cos, sin) = (h.cos(), h.sin());
-    let local = |x: Point| {
-        let d = x - c;
-        Point::new(d.x * cos + d.y * sin, -d.x * sin + d.y * cos)
-    };
-    let (p, q) = (local(p), local(q));
-    // Liang-Barsky clipping: does the segment meet the box?
-    let d = q - p;
-    let (mut t0, mut t1) = (0.0f64, 1.0f64);
-    let mut meets = true;
-    for (dp, lo, hi, p0) in [(d.x, -hl, hl, p.x), (d.y, -hw, hw, p.y)] {
-        if dp.abs() < 1e-12 {
-            if p0 < lo || p0 > hi {
-                meets = false;
-            }
-        } else {
-            let (a, b) = ((lo - p0) / dp, (hi - p0) / dp);
-            t0 = t0.max(a.min(b));
-            t1 = t1.min(a.max(b));
-        }
-    }
-    if meets && t0 <= t1 {
-        return 0.0;
-    }
-    let box_dist = |x: Point| Point::new((x.x.abs() - hl).max(0.0), (x.y.abs() - hw).max(0.0)).norm();
-    let seg_dist = |x: Point| {
-        let len2 = d.norm_squared();
-        let u = if len2 > 0.0 { ((x - p).dot(&d) / len2).clamp(0.0, 1.0) } else { 0.0 };
-        (x - (p + d * u)).norm()
-    };
-    let corners = [Point::new(hl, hw), Point::new(hl, -hw), Point::new(-hl, hw), Point::new(-hl, -hw)];
-    corners.iter().map(|&k| seg_dist(k)).chain([box_dist(p), box_dist(q)]).fold(f64::INFINITY, f64::min)
-}
-
 /// The zone of a conflict point on path `a`: arc lengths `[before, after]` from the
-/// point at `s` over which a vehicle's footprint (`limits.length` x `limits.width`)
-/// reaches into the lane of the other path `b` (its centre line widened by half a
-/// width), and at least the disc of radius `zone_radius`. `after_shared` = the paths go
-/// on together after the point (a merge): the zone ends at the disc's edge there.
+/// point at `s` over which a vehicle's footprint on `a` overlaps a footprint anywhere on
+/// `b` near the point (footprints `limits.length` x `limits.width`, grown by
+/// `clearance` on every side; `b` sampled every `sample_step`), and at least the disc of
+/// radius `zone_radius`. `after_shared` = the paths go on together after the point (a
+/// merge): there the zone ends at the disc's edge.
 fn conflict_zone(a: &Polyline, s: f64, b: &Polyline, s_b: f64, point: Point, opts: &ConflictOptions, after_shared: bool) -> [f64; 2] {
-    let (hl, hw) = (opts.limits.length / 2.0, opts.limits.width / 2.0);
+    let (len, width) = (opts.limits.length + 2.0 * opts.clearance, opts.limits.width + 2.0 * opts.clearance);
     let reach = 25.0;
-    let near_b: Vec<(Point, Point)> =
-        b.segments().filter(|(_, q, sq)| *sq <= s_b + reach && sq + (q - b.point_at(*sq)).norm() >= s_b - reach).map(|(p, q, _)| (p, q)).collect();
+    let diag = len.hypot(width);
+    let n = (2.0 * reach / opts.sample_step).ceil() as usize;
+    let on_b: Vec<(Point, f64)> = (0..=n)
+        .map(|k| s_b - reach + k as f64 * opts.sample_step)
+        .filter(|x| (0.0..=b.length()).contains(x))
+        .map(|x| (b.point_at(x), b.heading_at(x)))
+        .collect();
     let touches = |x: f64| {
-        let c = a.point_at(x);
-        let h = a.heading_at(x);
-        near_b.iter().any(|&(p, q)| segment_rect_distance(p, q, c, h, hl, hw) < hw)
+        let (c, h) = (a.point_at(x), a.heading_at(x));
+        on_b.iter().any(|&(p, hb)| {
+            (p - c).norm() < diag && footprints_overlap([c.x, c.y], h, [p.x, p.y], hb, len, width)
+        })
     };
     let disc = |x: f64| (a.point_at(x) - point).norm() < opts.zone_radius;
     let before = extent(a, s, -1.0, reach, touches).max(extent(a, s, -1.0, reach, disc));
@@ -211,6 +187,9 @@ pub struct PairGeometry {
     pub conflicts: Vec<PathConflict>,
     /// Shared sections, by arc length on the first path.
     pub shared: Vec<SharedSection>,
+    /// Where the paths run closer than a vehicle width in the same direction: a
+    /// vehicle ahead there is followed (a wider version of `shared`).
+    pub follow: Vec<SharedSection>,
 }
 
 fn angle_diff(a: f64, b: f64) -> f64 {
@@ -218,7 +197,7 @@ fn angle_diff(a: f64, b: f64) -> f64 {
     d.min(std::f64::consts::TAU - d)
 }
 
-fn shared_sections(a: &Polyline, b: &Polyline, opts: &ConflictOptions) -> Vec<SharedSection> {
+fn shared_sections(a: &Polyline, b: &Polyline, opts: &ConflictOptions, tolerance: f64) -> Vec<SharedSection> {
     let n = (a.length() / opts.sample_step).ceil() as usize;
     let mut runs: Vec<(f64, f64)> = Vec::new();
     let mut start: Option<f64> = None;
@@ -227,7 +206,7 @@ fn shared_sections(a: &Polyline, b: &Polyline, opts: &ConflictOptions) -> Vec<Sh
         let s = (i as f64 * opts.sample_step).min(a.length());
         let p = a.point_at(s);
         let pr = b.project(&p);
-        let on = pr.distance <= opts.shared_tolerance
+        let on = pr.distance <= tolerance
             && angle_diff(pr.heading, a.heading_at(s)) <= opts.heading_tolerance;
         match (on, start) {
             (true, None) => start = Some(s),
@@ -268,7 +247,8 @@ fn segment_intersection(p: Point, p2: Point, q: Point, q2: Point) -> Option<(f64
 
 /// Crossings, merges and shared sections of two paths.
 pub fn pair_geometry(a: &Polyline, b: &Polyline, opts: &ConflictOptions) -> PairGeometry {
-    let shared = shared_sections(a, b, opts);
+    let shared = shared_sections(a, b, opts, opts.shared_tolerance);
+    let follow = shared_sections(a, b, opts, opts.shared_tolerance.max(opts.limits.width));
     let in_shared = |s: f64| shared.iter().any(|sec| s >= sec.a_start - 1.0 && s <= sec.a_end + 1.0);
     let mut conflicts: Vec<PathConflict> = Vec::new();
     for (p, p2, sp) in a.segments() {
@@ -305,7 +285,7 @@ pub fn pair_geometry(a: &Polyline, b: &Polyline, opts: &ConflictOptions) -> Pair
         }
     }
     conflicts.sort_by(|x, y| x.s_a.total_cmp(&y.s_a));
-    PairGeometry { conflicts, shared }
+    PairGeometry { conflicts, shared, follow }
 }
 
 /// One vehicle as the negotiation and the planner see it. Distances are along its own
@@ -420,7 +400,8 @@ pub struct LeaderFollower {
     pub follower: String,
     /// Centre-to-centre distance along the lane (m).
     pub gap: f64,
-    /// How far (m) the leader still drives on the shared lane before the paths part.
+    /// How far (m) the leader still drives before it is clear of the follower's path:
+    /// to where the paths are a vehicle width apart, plus one vehicle length.
     pub shared_ahead: f64,
 }
 
@@ -758,7 +739,7 @@ impl ConflictMap {
                         cleared_b,
                     });
                 }
-                for sec in &geom.shared {
+                for sec in &geom.follow {
                     // Section bounds on the paths of x and y.
                     let (xs, xe, ys, ye) = if swap {
                         (sec.b_start, sec.b_end, sec.a_start, sec.a_end)
@@ -766,13 +747,21 @@ impl ConflictMap {
                         (sec.a_start, sec.a_end, sec.b_start, sec.b_end)
                     };
                     let tol = self.opts.sample_step;
-                    let inside = |s: f64, lo: f64, hi: f64| s >= lo - tol && s <= hi;
-                    if !(inside(si, xs, xe) && inside(sj, ys, ye)) {
-                        continue;
-                    }
+                    // The follower is on the section; the leader may already be up to one
+                    // vehicle length past its end (its body is still in the way).
+                    let on = |s: f64, lo: f64, hi: f64, ahead: bool| {
+                        s >= lo - tol && s <= hi + if ahead { lim.length } else { 0.0 }
+                    };
                     // Offset of x mapped onto y's path, minus y.
                     let gap = (ys + (si - xs)) - sj;
-                    let (lead, foll, g, ahead) = if gap >= 0.0 { (x, y, gap, xe - si) } else { (y, x, -gap, ye - sj) };
+                    if !(on(si, xs, xe, gap >= 0.0) && on(sj, ys, ye, gap < 0.0)) {
+                        continue;
+                    }
+                    let (lead, foll, g, ahead) = if gap >= 0.0 {
+                        (x, y, gap, xe + lim.length - si)
+                    } else {
+                        (y, x, -gap, ye + lim.length - sj)
+                    };
                     if best_leader[foll].is_none_or(|(bg, _, _)| g < bg) {
                         best_leader[foll] = Some((g, lead, ahead));
                     }
@@ -907,7 +896,7 @@ mod tests {
         let lf = &sit.leader_follower[0];
         assert_eq!((lf.leader.as_str(), lf.follower.as_str()), ("lead", "foll"));
         assert!((lf.gap - 20.0).abs() < 0.5);
-        assert!(lf.shared_ahead > 49.0 && lf.shared_ahead < 53.0, "{}", lf.shared_ahead);
+        assert!(lf.shared_ahead > 55.0 && lf.shared_ahead < 60.0, "{}", lf.shared_ahead);
         // Same entry, different turns: they diverge, no conflict point.
         assert!(sit.conflicts.is_empty());
     }
@@ -956,19 +945,19 @@ mod tests {
     #[test]
     fn zones_cover_the_footprints() {
         let opts = ConflictOptions::default();
-        // Right angle: exactly (length + width) / 2 on both sides.
+        // Right angle: (length + width) / 2 plus twice the clearance on both sides.
         let g = pair_geometry(&builtin(0, Turn::Straight).path, &builtin(1, Turn::Straight).path, &opts);
         for z in [g.conflicts[0].zone_a, g.conflicts[0].zone_b] {
-            assert!((z[0] - 3.5).abs() < 0.01 && (z[1] - 3.5).abs() < 0.01, "{z:?}");
+            assert!((z[0] - 4.0).abs() < 0.01 && (z[1] - 4.0).abs() < 0.01, "{z:?}");
         }
         // Two left turns cross at about 64 deg: longer zones.
         let g = pair_geometry(&builtin(1, Turn::Left).path, &builtin(2, Turn::Left).path, &opts);
         assert_eq!(g.conflicts.len(), 1);
-        assert!(g.conflicts[0].zone_a[0] > 3.6 && g.conflicts[0].zone_a[1] > 4.0, "{:?}", g.conflicts[0]);
+        assert!(g.conflicts[0].zone_a[0] > 4.2 && g.conflicts[0].zone_a[1] > 4.2, "{:?}", g.conflicts[0]);
         // Before a merge the converging lanes need room; after it only the disc.
         let g = pair_geometry(&builtin(0, Turn::Right).path, &builtin(2, Turn::Left).path, &opts);
         let m = g.conflicts.iter().find(|c| c.kind == ConflictKind::Merge).unwrap();
-        assert!(m.zone_a[0] > 3.5 && (m.zone_a[1] - 3.5).abs() < 0.01, "{m:?}");
+        assert!(m.zone_a[0] > 4.0 && (m.zone_a[1] - 3.5).abs() < 0.01, "{m:?}");
     }
 
     #[test]

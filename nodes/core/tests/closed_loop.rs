@@ -89,7 +89,7 @@ struct Outcome {
     unfinished: usize,
 }
 
-fn run(n: usize, seed: u64) -> Outcome {
+fn run(n: usize, seed: u64, strict: bool) -> Outcome {
     let map = Intersection::default();
     let mut cars = spawn(n, seed, &map);
     if std::env::var("CL_DEBUG").is_ok() {
@@ -100,7 +100,8 @@ fn run(n: usize, seed: u64) -> Outcome {
     }
     let copts = ConflictOptions::default();
     let cmap = ConflictMap::new(cars.iter().map(|c| (c.id.clone(), c.route.clone())).collect(), copts).unwrap();
-    let opts = DecisionOptions::default();
+    let mut opts = DecisionOptions::default();
+    opts.planner.strict_consecutive = strict;
     let reasoner = RuleReasoner::with_planner(opts.planner);
     let dt = opts.planner.dt;
     let v_max = opts.planner.limits.v_max;
@@ -212,11 +213,11 @@ fn run(n: usize, seed: u64) -> Outcome {
     Outcome { min_pet, pairs, overlaps, unfinished: cars.iter().filter(|c| !done(c)).count() }
 }
 
-fn check(n: usize, seeds: std::ops::Range<u64>) {
+fn check(n: usize, seeds: std::ops::Range<u64>, strict: bool) {
     let dt_safe = DecisionOptions::default().planner.dt_safe;
     let mut total_pairs = 0;
     for seed in seeds {
-        let o = run(n, seed);
+        let o = run(n, seed, strict);
         assert!(o.min_pet >= dt_safe, "n={n} seed={seed}: PET {} < dt_safe {dt_safe}", o.min_pet);
         assert_eq!(o.overlaps, 0, "n={n} seed={seed}: footprints overlap");
         assert_eq!(o.unfinished, 0, "n={n} seed={seed}: vehicles did not get through");
@@ -225,27 +226,34 @@ fn check(n: usize, seeds: std::ops::Range<u64>) {
     assert!(total_pairs > 0, "the scenes must contain conflicts");
 }
 
-/// One scene, for diagnosis: `CL_N=8 CL_SEED=4 CL_DEBUG=1 [CL_WATCH=c1] cargo test
-/// --test closed_loop one_scene -- --ignored --nocapture`.
+/// Scenes on demand, for diagnosis or longer runs: `CL_N=8 CL_SEED=4 [CL_COUNT=100]
+/// [CL_STRICT=1] [CL_DEBUG=1] [CL_WATCH=c1] cargo test --release --test closed_loop
+/// one_scene -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn one_scene() {
     let n: usize = std::env::var("CL_N").map_or(4, |v| v.parse().expect("CL_N is a number"));
     let seed: u64 = std::env::var("CL_SEED").map_or(0, |v| v.parse().expect("CL_SEED is a number"));
-    check(n, seed..seed + 1);
+    let count: u64 = std::env::var("CL_COUNT").map_or(1, |v| v.parse().expect("CL_COUNT is a number"));
+    check(n, seed..seed + count, std::env::var("CL_STRICT").is_ok());
 }
 
 #[test]
 fn two_vehicles_pass_safely() {
-    check(2, 0..30);
+    check(2, 0..30, false);
 }
 
 #[test]
 fn four_vehicles_pass_safely() {
-    check(4, 0..30);
+    check(4, 0..30, false);
 }
 
 #[test]
 fn eight_vehicles_pass_safely() {
-    check(8, 0..20);
+    check(8, 0..20, false);
+}
+
+#[test]
+fn the_strict_reading_passes_safely_too() {
+    check(4, 100..110, true);
 }
