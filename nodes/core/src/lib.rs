@@ -12,12 +12,20 @@
 //! Matrix convention everywhere: row `i` is the influencing vehicle, column `j`
 //! the influenced one.
 
+pub mod conflict;
 pub mod cumulative;
 pub mod error;
 pub mod grouping;
 pub mod influence;
+pub mod kinematics;
+pub mod map;
+pub mod metrics;
+pub mod modes;
 pub mod motif;
+pub mod negotiation;
+pub mod planner;
 pub mod scene;
+pub mod schedule;
 
 pub use error::{CoreError, CoreResult};
 pub use scene::{Scene, VehicleState};
