@@ -71,6 +71,11 @@ impl WriterOptions {
         self
     }
 
+    /// The flush interval set.
+    pub fn flush_interval_value(&self) -> Option<Duration> {
+        self.flush_interval
+    }
+
     /// The longest time a message stays in an open chunk: after a crash, everything
     /// older is in closed chunks on disk. `None`: chunks close only when full.
     pub fn flush_interval(mut self, interval: Option<Duration>) -> Self {
