@@ -11,6 +11,7 @@ and both must give back exactly the published values, the counts must match, and
 stored bytes must be the bytes received.
 """
 
+import dataclasses
 import json
 import signal
 import subprocess
@@ -20,8 +21,6 @@ import pytest
 import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
-from rosidl_runtime_py.convert import message_to_ordereddict
-from rosidl_runtime_py.utilities import get_message
 
 from conftest import run
 from msg_values import Filler
@@ -64,30 +63,44 @@ def plain(value):
         return [plain(v) for v in value]
     if isinstance(value, (bytes, bytearray)):
         return list(value)
-    fields = getattr(value, "__dataclass_fields__", None)
-    if fields is not None:
-        return {k: plain(getattr(value, k)) for k in fields if k != "__msgtype__"}
+    if dataclasses.is_dataclass(value):
+        # rosbags lists the constants (upper case, unlike ROS 2 field names) as fields too.
+        return {
+            f.name: plain(getattr(value, f.name))
+            for f in dataclasses.fields(value)
+            if f.name != "__msgtype__" and not f.name.isupper()
+        }
     slots = getattr(type(value), "__slots__", None)
     if slots:
         return {k: plain(getattr(value, k)) for k in slots if not k.startswith("_")}
     return value
 
 
-def expected(msg):
+def get_message(type_name: str):
+    """The rclpy class of `pkg/msg/Type`, with the type support of every message of its
+    package loaded (rclpy loads it only for the published type, not for nested ones)."""
+    from rclpy.type_support import check_for_type_support
+
+    package, _, name = type_name.split("/")
+    module = __import__(f"{package}.msg", fromlist=[name])
+    for attr in dir(module):
+        cls = getattr(module, attr)
+        if isinstance(cls, type) and hasattr(cls, "_TYPE_SUPPORT"):
+            check_for_type_support(cls)
+    return getattr(module, name)
+
+
+def expected(value):
     """An rclpy message as plain Python values (field names as in the .msg file)."""
-
-    def walk(v):
-        if isinstance(v, dict):
-            return {k: walk(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [walk(x) for x in v]
-        if hasattr(v, "tolist"):
-            return v.tolist()
-        if isinstance(v, (bytes, bytearray)):
-            return list(v)
-        return v
-
-    return walk(message_to_ordereddict(msg))
+    if hasattr(value, "get_fields_and_field_types"):
+        return {k: expected(getattr(value, k)) for k in value.get_fields_and_field_types()}
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [expected(v) for v in value]
+    if isinstance(value, (bytes, bytearray)):
+        return list(value)
+    return value
 
 
 @pytest.fixture(scope="module")
@@ -116,7 +129,7 @@ def recording(tmp_path_factory, bin_dir, ros_env, rclpy_context):
                 cls, t["name"], lambda b, name=t["name"]: wire[name].append(b), qos_of(t), raw=True
             )
             published[t["name"]] = [
-                Filler(seed=100 * i + 7 * k).fill(cls()) for k in range(MESSAGES_PER_TOPIC)
+                Filler(seed=MESSAGES_PER_TOPIC * i + k).fill(cls()) for k in range(MESSAGES_PER_TOPIC)
             ]
 
         def matched():
@@ -220,19 +233,143 @@ def test_mcap_ros2_decodes_every_message(recording):
 
     for name, msgs in recording["published"].items():
         assert got.get(name) == [expected(m) for m in msgs], name
-        # The bag holds exactly the bytes that went over the wire.
+        # The bag holds exactly the serialized messages a raw rclpy subscription (that is,
+        # rmw, what rosbag2 records) received, alignment padding bytes included.
         assert sorted(raw[name]) == sorted(recording["wire"][name]), name
-        # (and they decode to what rclpy would serialize; padding may differ, so compare
-        # through a decode of both).
         assert len(raw[name][0]) == len(serialize_message(msgs[0])), name
 
 
 def test_bag_info_matches_what_was_published(recording, bin_dir):
-    if not (bin_dir / "v2x").exists():
-        pytest.skip("the v2x CLI is not built")
     out = run([str(bin_dir / "v2x"), "bag", "info", str(recording["bag"]), "--json"])
     info = json.loads(out.stdout)
     counts = {t["name"]: t["message_count"] for t in info["topics"]}
     for name, msgs in recording["published"].items():
         assert counts[name] == len(msgs)
     assert info["truncated"] is None and info["has_metadata_yaml"]
+
+
+class StreamingPublisher:
+    """Publishes NegotiationRecords with round = 0, 1, 2, ... at about 100 Hz."""
+
+    TOPIC = "/v2x/negotiation/records"
+
+    def __init__(self, rclpy_context, topic_qos):
+        import threading
+
+        from v2x_msgs.msg import NegotiationRecord
+
+        self.cls = NegotiationRecord
+        self.node = rclpy.create_node("recorder_test_stream", context=rclpy_context)
+        self.pub = self.node.create_publisher(NegotiationRecord, self.TOPIC, topic_qos)
+        self.sent = 0
+        self.running = True
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def start(self, bin_dir, bag):
+        """Publishes until the recorder has written some messages to disk."""
+        wait_for(lambda: self.pub.get_subscription_count() >= 1, 20, "the recorder")
+        self.thread.start()
+
+        def on_disk():
+            if not list(bag.glob("*.mcap")):
+                return False
+            out = run([str(bin_dir / "v2x"), "bag", "info", str(bag), "--json"])
+            return json.loads(out.stdout)["message_count"] >= 20
+
+        wait_for(on_disk, 30, "20 messages in the bag file")
+
+    def _run(self):
+        while self.running:
+            self.pub.publish(self.cls(round=self.sent, request=f"round {self.sent}", reply="ok"))
+            self.sent += 1
+            time.sleep(0.01)
+
+    def stop(self):
+        self.running = False
+        self.thread.join(timeout=5)
+        self.node.destroy_node()
+
+
+def start_recorder(bin_dir, ros_env, bag, *args):
+    return subprocess.Popen(
+        [str(bin_dir / "recorder"), "--output", str(bag), "--topic", StreamingPublisher.TOPIC, *args],
+        env=ros_env,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def rounds_in(bag):
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+
+    with Reader(bag) as reader:
+        (conn,) = reader.connections
+        typestore = get_typestore(Stores.EMPTY)
+        typestore.register(get_types_from_msg(conn.msgdef.data, conn.msgtype))
+        rounds = [typestore.deserialize_cdr(raw, conn.msgtype).round for _, _, raw in reader.messages()]
+        assert reader.message_count == len(rounds)
+    return rounds
+
+
+def topic_qos(bin_dir, ros_env, name):
+    return qos_of(next(t for t in recorder_topics(bin_dir, ros_env) if t["name"] == name))
+
+
+def test_sigint_mid_run_leaves_a_complete_readable_bag(tmp_path, bin_dir, ros_env, rclpy_context):
+    from mcap.reader import make_reader
+
+    bag = tmp_path / "interrupted"
+    recorder = start_recorder(bin_dir, ros_env, bag)
+    stream = StreamingPublisher(rclpy_context, topic_qos(bin_dir, ros_env, StreamingPublisher.TOPIC))
+    try:
+        stream.start(bin_dir, bag)
+        # Interrupt while messages are still flowing.
+        recorder.send_signal(signal.SIGINT)
+        _, stderr = recorder.communicate(timeout=30)
+        assert recorder.returncode == 0, stderr
+    finally:
+        stream.stop()
+        if recorder.poll() is None:
+            recorder.kill()
+    (mcap_file,) = bag.glob("*.mcap")
+    data = mcap_file.read_bytes()
+    assert data.endswith(b"\x89MCAP0\r\n"), "no end magic: the file was not finished"
+    with open(mcap_file, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics.message_count >= 20
+    # Every message up to the interruption, none lost in between (in receive order: a
+    # reliable writer may deliver a sample sent while matching later).
+    rounds = sorted(rounds_in(bag))
+    assert rounds == list(range(rounds[0], rounds[0] + len(rounds)))
+    assert len(rounds) == summary.statistics.message_count
+    assert (bag / "metadata.yaml").is_file()
+
+
+def test_sigkill_leaves_a_bag_readable_up_to_its_last_chunk_and_recoverable(
+    tmp_path, bin_dir, ros_env, rclpy_context
+):
+    bag = tmp_path / "killed"
+    recorder = start_recorder(bin_dir, ros_env, bag, "--flush-interval", "0.2")
+    stream = StreamingPublisher(rclpy_context, topic_qos(bin_dir, ros_env, StreamingPublisher.TOPIC))
+    try:
+        stream.start(bin_dir, bag)
+        time.sleep(0.5)
+        recorder.kill()
+        recorder.wait(timeout=10)
+        sent_before_kill = stream.sent
+    finally:
+        stream.stop()
+    assert not (bag / "metadata.yaml").exists()
+    v2x = str(bin_dir / "v2x")
+    info = json.loads(run([v2x, "bag", "info", str(bag), "--json"]).stdout)
+    assert info["truncated"] is not None and not info["has_metadata_yaml"]
+    # At most the last flush interval (0.2 s, about 20 messages) is lost.
+    assert info["message_count"] >= sent_before_kill - 60, (info["message_count"], sent_before_kill)
+
+    run([v2x, "bag", "recover", str(bag)])
+    assert (bag / "metadata.yaml").is_file()
+    assert list(bag.glob("*.mcap.damaged"))
+    rounds = sorted(rounds_in(bag))
+    assert len(rounds) == info["message_count"]
+    assert rounds == list(range(rounds[0], rounds[0] + len(rounds)))

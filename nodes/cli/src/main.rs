@@ -24,6 +24,8 @@ enum Command {
     Mam(pipeline::MamArgs),
     /// Cooperative group division of a scene.
     Group(pipeline::GroupArgs),
+    /// Recorded bags: info, negotiation records as JSON lines, recovery.
+    Bag(v2x_recorder::cli::BagArgs),
 }
 
 fn main() -> ExitCode {
@@ -41,6 +43,7 @@ fn main() -> ExitCode {
         Command::Influence(args) => pipeline::influence(args),
         Command::Mam(args) => pipeline::mam(args),
         Command::Group(args) => pipeline::group(args),
+        Command::Bag(args) => args.run(&mut std::io::stdout().lock()).map_err(anyhow::Error::from),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,7 +7,7 @@ use std::sync::OnceLock;
 use v2x_msgs::{visit_all, MessageVisitor, RosMessage};
 
 /// One message type: its names and rosbag2's `ros2msg` definition text.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Clone, Copy)]
 pub struct MessageType {
     /// Package, e.g. `v2x_msgs`.
     pub package: &'static str,
@@ -17,6 +17,34 @@ pub struct MessageType {
     pub type_name: &'static str,
     /// The `.msg` text and those of its dependencies, in rosbag2's concatenated format.
     pub definition: &'static str,
+    serialized_len: fn(&[u8]) -> Option<usize>,
+}
+
+impl std::fmt::Debug for MessageType {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MessageType").field("type_name", &self.type_name).finish_non_exhaustive()
+    }
+}
+
+impl PartialEq for MessageType {
+    fn eq(&self, other: &Self) -> bool {
+        self.type_name == other.type_name && self.definition == other.definition
+    }
+}
+
+impl Eq for MessageType {}
+
+/// Length of the message in `bytes` (encapsulation header included), decoded as `M`.
+fn serialized_len<M: RosMessage>(bytes: &[u8]) -> Option<usize> {
+    use ros2_client::dds::rustdds::serialization::deserialize_from_cdr_with_rep_id;
+    use ros2_client::dds::rustdds::RepresentationIdentifier;
+    let encoding = match bytes.get(..2)? {
+        [0x00, 0x01] => RepresentationIdentifier::CDR_LE,
+        [0x00, 0x00] => RepresentationIdentifier::CDR_BE,
+        _ => return None,
+    };
+    let (_, used) = deserialize_from_cdr_with_rep_id::<M>(&bytes[4..], encoding).ok()?;
+    Some(4 + used)
 }
 
 impl MessageType {
@@ -27,6 +55,19 @@ impl MessageType {
             name: M::NAME,
             type_name: M::TYPE_NAME,
             definition: M::DEFINITION,
+            serialized_len: serialized_len::<M>,
+        }
+    }
+
+    /// `bytes` (a serialized message with its encapsulation header) without the end
+    /// padding: DDS pads a payload to a multiple of 4 bytes and says how many bytes it
+    /// added in the encapsulation options, which `rmw` strips (so rosbag2 stores the
+    /// message without them) but RustDDS does not report. The padding is found by
+    /// decoding; bytes that do not decode as this type are returned unchanged.
+    pub fn without_end_padding<'a>(&self, bytes: &'a [u8]) -> &'a [u8] {
+        match (self.serialized_len)(bytes) {
+            Some(len) if len < bytes.len() && bytes.len() - len <= 3 => &bytes[..len],
+            _ => bytes,
         }
     }
 
@@ -75,5 +116,20 @@ mod tests {
         assert_eq!(lookup("rcl_interfaces/msg/Log"), Some(MessageType::of::<Log>()));
         assert!(lookup("rosgraph_msgs/msg/Clock").is_some());
         assert_eq!(lookup("v2x_msgs/msg/Nope"), None);
+    }
+
+    #[test]
+    fn end_padding_is_cut_and_only_padding() {
+        use v2x_msgs::msg::PairDecision;
+        let t = MessageType::of::<PairDecision>();
+        let m = PairDecision { first: "a".into(), second: "bc".into() };
+        let exact = v2x_msgs::to_cdr(&m).unwrap();
+        assert_eq!(exact.len(), 19);
+        let mut padded = exact.clone();
+        padded.push(0);
+        assert_eq!(t.without_end_padding(&padded), &exact[..]);
+        assert_eq!(t.without_end_padding(&exact), &exact[..]);
+        // Not a PairDecision (a truncated one): left alone.
+        assert_eq!(t.without_end_padding(&exact[..10]), &exact[..10]);
     }
 }

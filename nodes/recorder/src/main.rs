@@ -96,25 +96,14 @@ fn run(args: Args) -> anyhow::Result<()> {
     runtime.block_on(async move {
         let shutdown = v2x_ros::Shutdown::on_signals()?;
         let context = v2x_ros::context_from_env()?;
-        log::info!(
-            "recorder: recording {} topics into {} on domain {}",
-            topics.len(),
-            args.output.display(),
-            context.domain_id()
-        );
         let stop = async move {
             let reason = shutdown.wait().await;
             log::info!("recorder: {reason:?}, finishing the bag");
         };
         let summary = record(&context, args.output.clone(), topics, options, stop).await?;
-        let m = &summary.metadata;
-        log::info!(
-            "recorder: wrote {} messages on {} topics ({:.3}s) to {}",
-            m.message_count,
-            m.topics.len(),
-            m.duration_ns as f64 * 1e-9,
-            args.output.display()
-        );
+        if summary.receive_errors > 0 {
+            log::warn!("recorder: {} samples could not be received", summary.receive_errors);
+        }
         Ok(())
     })
 }

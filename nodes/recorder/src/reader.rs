@@ -91,16 +91,14 @@ pub fn find_mcap(path: &Path) -> BagResult<PathBuf> {
 }
 
 fn profile_of(buf: &[u8]) -> String {
-    // The header record follows the 8 magic bytes: opcode 0x01, u64 length, then the
-    // profile as a u32-length-prefixed string.
-    let profile = || -> Option<String> {
-        if buf.get(8) != Some(&0x01) {
-            return None;
-        }
-        let len = u32::from_le_bytes(buf.get(17..21)?.try_into().ok()?) as usize;
-        String::from_utf8(buf.get(21..21 + len)?.to_vec()).ok()
-    };
-    profile().unwrap_or_default()
+    // The header record comes first.
+    match mcap::read::LinearReader::new_with_options(buf, mcap::read::Options::IgnoreEndMagic.into())
+        .ok()
+        .and_then(|mut records| records.next())
+    {
+        Some(Ok(mcap::records::Record::Header(h))) => h.profile,
+        _ => String::new(),
+    }
 }
 
 impl Bag {

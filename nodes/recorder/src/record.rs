@@ -3,8 +3,11 @@
 //! `ros2-client`'s typed subscriptions decode every sample; a recorder needs the bytes.
 //! So the readers are RustDDS readers on the node's participant with a deserializer
 //! adapter ([`RawCdr`]) that keeps the serialized payload, prefixed with its
-//! encapsulation header as it was on the wire (RustDDS hands over the representation id;
-//! the two option bytes, which RTPS 2.3 says receivers ignore, are written as zero). The
+//! encapsulation header (RustDDS hands over the representation id; the option bytes are
+//! written as zero, as `rmw` delivers them). What is stored is what `rmw` gives rosbag2:
+//! the payload without the up to 3 bytes of end padding a DDS writer may add (Fast DDS
+//! does, and declares them in the option bytes, which RustDDS does not pass on; they
+//! are found by decoding the message, see [`MessageType::without_end_padding`]). The
 //! readers are not listed under the recorder node in `ros_discovery_info`, so
 //! `ros2 node info /recorder` shows no subscriptions; the topics themselves are matched
 //! and visible as usual.
@@ -14,7 +17,6 @@
 //! with the QoS its publishers offered as discovery reported them (history unknown, as
 //! in rosbag2), or the subscription's profile if discovery has none.
 
-use std::collections::BTreeMap;
 use std::future::Future;
 use std::path::PathBuf;
 use std::sync::mpsc;
@@ -24,7 +26,8 @@ use std::time::Duration;
 use futures::stream::{self, StreamExt};
 use ros2_client::dds::rustdds::no_key::{DefaultDecoder, DeserializerAdapter};
 use ros2_client::dds::rustdds::{self, RepresentationIdentifier, Timestamp};
-use ros2_client::{Context, MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
+use ros2_client::{Context, MessageTypeName, Name, QosProfile};
+use v2x_ros::V2xNode;
 
 use crate::catalog::MessageType;
 use crate::error::BagError;
@@ -67,6 +70,9 @@ pub enum RecordError {
         /// The middleware's message.
         reason: String,
     },
+    /// The recorder node could not be set up.
+    #[error(transparent)]
+    Ros(#[from] v2x_ros::RosError),
     /// The writer thread stopped unexpectedly.
     #[error("the bag writer thread panicked")]
     WriterPanicked,
@@ -174,7 +180,10 @@ fn writer_thread(
                 let offers = if offers.is_empty() { vec![OfferedQos::from(&t.qos)] } else { offers };
                 writer.add_topic(&t.name, &t.message_type, &offers)?;
             }
-            Ok(Event::Sample { index, stamp, data }) => writer.write(&topics[index].name, stamp, &data)?,
+            Ok(Event::Sample { index, stamp, data }) => {
+                let t = &topics[index];
+                writer.write(&t.name, stamp, t.message_type.without_end_padding(&data))?;
+            }
             Err(mpsc::RecvTimeoutError::Timeout) => writer.flush_if_due(std::time::Instant::now())?,
             Err(mpsc::RecvTimeoutError::Disconnected) => return writer.finish(),
         }
@@ -198,12 +207,7 @@ pub async fn record(
 ) -> Result<RecordSummary, RecordError> {
     let dds = |what: String| move |e: rustdds::dds::CreateError| RecordError::Dds { what, reason: e.to_string() };
     let writer = BagWriter::create(&output, &options)?;
-    let mut node = context
-        .new_node(
-            NodeName::new("/", "recorder").map_err(|e| RecordError::BadName { name: "recorder".into(), reason: format!("{e:?}") })?,
-            NodeOptions::new().enable_rosout(true).start_parameter_services(false),
-        )
-        .map_err(|e| RecordError::Dds { what: "node /recorder".into(), reason: e.to_string() })?;
+    let mut node = V2xNode::with_context(context, "/", "recorder")?;
     let participant = context.domain_participant();
     let subscriber = participant
         .create_subscriber(&rustdds::QosPolicies::qos_none())
@@ -215,6 +219,7 @@ pub async fn record(
         let name = Name::parse(&t.name).map_err(|e| RecordError::BadName { name: t.name.clone(), reason: format!("{e:?}") })?;
         let ty = MessageTypeName::new(t.message_type.package, t.message_type.name);
         let topic = node
+            .ros_node()
             .create_topic(&name, ty, &t.qos)
             .map_err(|e| RecordError::Dds { what: format!("topic {}", t.name), reason: e.to_string() })?;
         dds_names.push(rustdds::TopicDescription::name(&topic));
@@ -223,14 +228,8 @@ pub async fn record(
             .map_err(dds(format!("reader of {}", t.name)))?;
         readers.push(reader);
     }
-    let spinner = node
-        .spinner()
-        .map_err(|e| RecordError::Dds { what: "spinner".into(), reason: e.to_string() })?;
-    let spin = tokio::spawn(async move {
-        if let Err(e) = spinner.spin().await {
-            log::error!("recorder spinner stopped: {e}");
-        }
-    });
+    node.start_spinner()?;
+    node.logger().info(format_args!("recording {} topics into {}", topics.len(), output.display()));
 
     let (tx, rx) = mpsc::channel();
     let tick = options_tick(&options);
@@ -245,8 +244,7 @@ pub async fn record(
     );
     let mut seen = vec![false; topics.len()];
     let mut receive_errors = 0u64;
-    let mut counts: BTreeMap<usize, u64> = BTreeMap::new();
-    tokio::pin!(stop);
+        tokio::pin!(stop);
     loop {
         tokio::select! {
             () = &mut stop => break,
@@ -261,7 +259,6 @@ pub async fn record(
                         if tx.send(Event::Topic { index, offers }).is_err() { break; }
                     }
                     let data = sample.into_value().0;
-                    *counts.entry(index).or_default() += 1;
                     let stamp = Stamp { log_time_ns, publish_time_ns };
                     if tx.send(Event::Sample { index, stamp, data }).is_err() { break; }
                 }
@@ -277,8 +274,16 @@ pub async fn record(
     drop(tx);
     let written = handle.join().map_err(|_| RecordError::WriterPanicked)?;
     drop(readers);
-    node.stop_spinner();
-    let _ = spin.await;
+    match &written {
+        Ok(m) => node.logger().info(format_args!(
+            "wrote {} messages on {} topics to {}",
+            m.message_count,
+            m.topics.len(),
+            output.display()
+        )),
+        Err(e) => node.logger().error(format_args!("the bag is incomplete: {e}")),
+    }
+    node.shutdown().await;
     Ok(RecordSummary { metadata: written?, receive_errors })
 }
 
