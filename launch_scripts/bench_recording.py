@@ -6,8 +6,8 @@ bridge (`v2x_bridge.node`, lock-step, cav mode) on a private ROS domain, answere
 trivial in-process rclpy planner (every driving vehicle gets +1 m/s^2 below 9 m/s, else
 0), and, when on, the `recorder` binary recording every topic of the graph. The bridge
 measures the wall time of each control step (publish states -> commands complete ->
-simulate); its episode summary gives the per-step statistics, which this script pools
-over the seeds and prints as a Markdown table.
+simulate); its episode summary gives the per-step statistics: the table pools the means
+over all steps and gives the median over the seeds of each episode's p50 and p95.
 
 Usage (after `source launch_scripts/env.sh` and a release build):
     python launch_scripts/bench_recording.py [--vehicles 8] [--seeds 0-4] [--max-steps 200]
@@ -88,8 +88,10 @@ class TrivialPlanner:
 
 
 def episode(domain, vehicles, seed, max_steps, record, workdir, bin_dir) -> dict:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), V2X_LOG="warn")
+    pythonpath = os.pathsep.join(p for p in [str(ROOT / "bridge_py"), os.environ.get("PYTHONPATH", "")] if p)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), V2X_LOG="warn", PYTHONPATH=pythonpath)
     recorder = None
+    recorded = 0
     if record:
         bag = workdir / f"bag_{seed}"
         recorder = subprocess.Popen(
@@ -98,10 +100,10 @@ def episode(domain, vehicles, seed, max_steps, record, workdir, bin_dir) -> dict
     planner = TrivialPlanner(domain)
     out = workdir / f"episode_{record}_{seed}.json"
     try:
-        subprocess.run(
+        bridge = subprocess.run(
             [sys.executable, "-m", "v2x_bridge.node", "--domain-id", str(domain), "--vehicles", str(vehicles),
              "--seed", str(seed), "--mode", "cav", "--max-steps", str(max_steps), "--out", str(out),
-             "--linger", "0.5", "--log-level", "warn"],
+             "--linger", "0.5", "--log-level", "warning"],
             env=env, check=False, timeout=600, capture_output=True, text=True,
         )
     finally:
@@ -111,8 +113,14 @@ def episode(domain, vehicles, seed, max_steps, record, workdir, bin_dir) -> dict
             _, err = recorder.communicate(timeout=60)
             if recorder.returncode != 0:
                 raise RuntimeError(f"recorder failed: {err}")
-    summary = json.loads(out.read_text())
-    return summary["bridge"]
+            info = subprocess.run([str(bin_dir / "v2x"), "bag", "info", str(bag), "--json"],
+                                  check=True, capture_output=True, text=True)
+            recorded = json.loads(info.stdout)["message_count"]
+    if not out.exists():
+        raise RuntimeError(f"the bridge wrote no summary ({bridge.returncode}): {bridge.stderr}")
+    bridge_stats = json.loads(out.read_text())["bridge"]
+    bridge_stats["recorded_messages"] = recorded
+    return bridge_stats
 
 
 def main() -> int:
@@ -128,31 +136,31 @@ def main() -> int:
     rows = {}
     with tempfile.TemporaryDirectory(prefix="bench_rec_") as tmp:
         workdir = pathlib.Path(tmp)
-        for record in (False, True):
-            pooled, waits, steps = [], [], 0
-            for seed in seeds:
-                b = episode(args.domain_id, args.vehicles, seed, args.max_steps, record, workdir, args.bin_dir)
-                st = b["step_wall_s"]
-                # Pool the per-episode means weighted by their step counts; keep the
-                # per-episode p50/p95 for the spread.
-                pooled.append((st["n"], st["mean"], st["p50"], st["p95"], st["max"]))
-                waits.append(b["command_wait_s"]["mean"])
-                steps += st["n"]
-            n_total = sum(p[0] for p in pooled)
+        per = {False: [], True: []}
+        # Off and on alternate per seed, so that a drift in machine load hits both.
+        for seed in seeds:
+            for record in (False, True):
+                per[record].append(
+                    episode(args.domain_id, args.vehicles, seed, args.max_steps, record, workdir, args.bin_dir)
+                )
+        for record, runs in per.items():
+            stats = [b["step_wall_s"] for b in runs]
+            n_total = sum(st["n"] for st in stats)
             rows[record] = {
-                "steps": steps,
-                "mean_ms": 1e3 * sum(p[0] * p[1] for p in pooled) / n_total,
-                "p50_ms": 1e3 * statistics.median(p[2] for p in pooled),
-                "p95_ms": 1e3 * statistics.median(p[3] for p in pooled),
-                "max_ms": 1e3 * max(p[4] for p in pooled),
-                "wait_ms": 1e3 * statistics.fmean(waits),
+                "steps": n_total,
+                "mean_ms": 1e3 * sum(st["n"] * st["mean"] for st in stats) / n_total,
+                "p50_ms": 1e3 * statistics.median(st["p50"] for st in stats),
+                "p95_ms": 1e3 * statistics.median(st["p95"] for st in stats),
+                "max_ms": 1e3 * max(st["max"] for st in stats),
+                "wait_ms": 1e3 * statistics.fmean(b["command_wait_s"]["mean"] for b in runs),
+                "recorded": sum(b["recorded_messages"] for b in runs),
             }
-    print(f"| recorder | steps | mean (ms) | p50 (ms) | p95 (ms) | max (ms) | command wait mean (ms) |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
+    print("| recorder | steps | mean (ms) | p50 (ms) | p95 (ms) | max (ms) | command wait mean (ms) | messages recorded |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for record, r in rows.items():
         print(
             f"| {'on' if record else 'off'} | {r['steps']} | {r['mean_ms']:.2f} | {r['p50_ms']:.2f} | "
-            f"{r['p95_ms']:.2f} | {r['max_ms']:.2f} | {r['wait_ms']:.2f} |"
+            f"{r['p95_ms']:.2f} | {r['max_ms']:.2f} | {r['wait_ms']:.2f} | {r['recorded']} |"
         )
     print(json.dumps({"vehicles": args.vehicles, "seeds": seeds, "rows": {str(k): v for k, v in rows.items()}}))
     return 0
