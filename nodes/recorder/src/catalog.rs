@@ -22,7 +22,9 @@ pub struct MessageType {
 
 impl std::fmt::Debug for MessageType {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("MessageType").field("type_name", &self.type_name).finish_non_exhaustive()
+        f.debug_struct("MessageType")
+            .field("type_name", &self.type_name)
+            .finish_non_exhaustive()
     }
 }
 
@@ -111,9 +113,16 @@ mod tests {
         assert_eq!(t, MessageType::of::<NegotiationRecord>());
         assert_eq!(t.dds_type_name(), "v2x_msgs::msg::dds_::NegotiationRecord_");
         // Dependencies follow the main text, each after a delimiter line.
-        assert!(t.definition.contains("\nMSG: std_msgs/Header\n"), "{}", t.definition);
+        assert!(
+            t.definition.contains("\nMSG: std_msgs/Header\n"),
+            "{}",
+            t.definition
+        );
         assert!(t.definition.contains("\nMSG: v2x_msgs/PairConsistency\n"));
-        assert_eq!(lookup("rcl_interfaces/msg/Log"), Some(MessageType::of::<Log>()));
+        assert_eq!(
+            lookup("rcl_interfaces/msg/Log"),
+            Some(MessageType::of::<Log>())
+        );
         assert!(lookup("rosgraph_msgs/msg/Clock").is_some());
         assert_eq!(lookup("v2x_msgs/msg/Nope"), None);
     }
@@ -122,7 +131,10 @@ mod tests {
     fn end_padding_is_cut_and_only_padding() {
         use v2x_msgs::msg::PairDecision;
         let t = MessageType::of::<PairDecision>();
-        let m = PairDecision { first: "a".into(), second: "bc".into() };
+        let m = PairDecision {
+            first: "a".into(),
+            second: "bc".into(),
+        };
         let exact = v2x_msgs::to_cdr(&m).unwrap();
         assert_eq!(exact.len(), 19);
         let mut padded = exact.clone();

@@ -91,7 +91,8 @@ impl InfoArgs {
     pub fn run(&self, out: &mut impl Write) -> BagResult<()> {
         let info = crate::info(&self.dir)?;
         if self.json {
-            serde_json::to_writer_pretty(&mut *out, &info).map_err(|e| BagError::Output(e.into()))?;
+            serde_json::to_writer_pretty(&mut *out, &info)
+                .map_err(|e| BagError::Output(e.into()))?;
             writeln!(out).map_err(BagError::Output)
         } else {
             write!(out, "{info}").map_err(BagError::Output)
@@ -126,7 +127,9 @@ impl RecoverArgs {
         let m = &report.metadata;
         let what = match &report.damaged_copy {
             Some(copy) => format!("recovered; the cut-off file is kept as {}", copy.display()),
-            None if report.wrote_metadata_yaml => "complete; wrote the missing metadata.yaml".into(),
+            None if report.wrote_metadata_yaml => {
+                "complete; wrote the missing metadata.yaml".into()
+            }
             None => "complete; nothing to do".into(),
         };
         writeln!(
@@ -154,11 +157,21 @@ mod tests {
     #[test]
     fn parses_the_subcommands() {
         let Cli::Bag(a) = Cli::try_parse_from(["v2x", "bag", "info", "runs/x", "--json"]).unwrap();
-        assert_eq!(a.command, BagCommand::Info(InfoArgs { dir: "runs/x".into(), json: true }));
-        let Cli::Bag(a) = Cli::try_parse_from(["v2x", "bag", "negotiations", "d", "-o", "n.jsonl"]).unwrap();
         assert_eq!(
             a.command,
-            BagCommand::Negotiations(NegotiationsArgs { dir: "d".into(), output: Some("n.jsonl".into()) })
+            BagCommand::Info(InfoArgs {
+                dir: "runs/x".into(),
+                json: true
+            })
+        );
+        let Cli::Bag(a) =
+            Cli::try_parse_from(["v2x", "bag", "negotiations", "d", "-o", "n.jsonl"]).unwrap();
+        assert_eq!(
+            a.command,
+            BagCommand::Negotiations(NegotiationsArgs {
+                dir: "d".into(),
+                output: Some("n.jsonl".into())
+            })
         );
         assert!(Cli::try_parse_from(["v2x", "bag", "info"]).is_err());
         assert!(Cli::try_parse_from(["v2x", "bag", "play", "d"]).is_err());

@@ -47,4 +47,6 @@ pub use negotiations::{events, negotiations, write_json_lines, EventKind, Negoti
 pub use qos::{offered_qos_profiles_text, HistoryPolicy, OfferedQos};
 pub use reader::{find_mcap, Bag, BagMessage, ChannelInfo};
 pub use recover::{recover, RecoverReport};
-pub use writer::{mcap_file_name, write_metadata_yaml, BagWriter, ChunkCompression, Stamp, WriterOptions};
+pub use writer::{
+    mcap_file_name, write_metadata_yaml, BagWriter, ChunkCompression, Stamp, WriterOptions,
+};

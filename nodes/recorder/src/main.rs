@@ -46,7 +46,10 @@ fn select(args: &Args) -> anyhow::Result<Vec<RecordTopic>> {
     for name in args.topics.iter().chain(&args.exclude) {
         if !all.iter().any(|t| &t.name == name) {
             let known: Vec<&str> = all.iter().map(|t| t.name.as_str()).collect();
-            bail!("unknown topic {name:?}; the graph's topics are: {}", known.join(", "));
+            bail!(
+                "unknown topic {name:?}; the graph's topics are: {}",
+                known.join(", ")
+            );
         }
     }
     let chosen: Vec<RecordTopic> = all
@@ -81,7 +84,10 @@ fn run(args: Args) -> anyhow::Result<()> {
         return Ok(());
     }
     if !(args.flush_interval.is_finite() && args.flush_interval >= 0.0) {
-        bail!("--flush-interval must be a number of seconds >= 0, not {}", args.flush_interval);
+        bail!(
+            "--flush-interval must be a number of seconds >= 0, not {}",
+            args.flush_interval
+        );
     }
     let flush = (args.flush_interval > 0.0).then(|| Duration::from_secs_f64(args.flush_interval));
     let options = WriterOptions::new()
@@ -102,7 +108,10 @@ fn run(args: Args) -> anyhow::Result<()> {
         };
         let summary = record(&context, args.output.clone(), topics, options, stop).await?;
         if summary.receive_errors > 0 {
-            log::warn!("recorder: {} samples could not be received", summary.receive_errors);
+            log::warn!(
+                "recorder: {} samples could not be received",
+                summary.receive_errors
+            );
         }
         Ok(())
     })

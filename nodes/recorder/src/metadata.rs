@@ -47,8 +47,12 @@ impl BagMetadata {
     /// and the `serialized_metadata` of the MCAP metadata record).
     pub(crate) fn to_yaml(&self) -> Yaml {
         let duration = || Yaml::Map(vec![("nanoseconds", Yaml::int(self.duration_ns))]);
-        let start =
-            || Yaml::Map(vec![("nanoseconds_since_epoch", Yaml::int(self.starting_time_ns))]);
+        let start = || {
+            Yaml::Map(vec![(
+                "nanoseconds_since_epoch",
+                Yaml::int(self.starting_time_ns),
+            )])
+        };
         let topics = self
             .topics
             .iter()
@@ -60,7 +64,10 @@ impl BagMetadata {
                             ("name", Yaml::str(&t.name)),
                             ("type", Yaml::str(&t.type_name)),
                             ("serialization_format", Yaml::str(&t.serialization_format)),
-                            ("offered_qos_profiles", profiles_yaml(&t.offered_qos_profiles)),
+                            (
+                                "offered_qos_profiles",
+                                profiles_yaml(&t.offered_qos_profiles),
+                            ),
                             ("type_description_hash", Yaml::str(&t.type_description_hash)),
                         ]),
                     ),
@@ -77,7 +84,10 @@ impl BagMetadata {
             ("topics_with_message_count", Yaml::Seq(topics)),
             ("compression_format", Yaml::str("")),
             ("compression_mode", Yaml::str("")),
-            ("relative_file_paths", Yaml::Seq(vec![Yaml::str(&self.relative_file_path)])),
+            (
+                "relative_file_paths",
+                Yaml::Seq(vec![Yaml::str(&self.relative_file_path)]),
+            ),
             (
                 "files",
                 Yaml::Seq(vec![Yaml::Map(vec![
@@ -156,6 +166,8 @@ rosbag2_bagfile_information:
   ros_distro: jazzy
 ";
         assert_eq!(text, want);
-        assert!(meta.serialized_metadata().starts_with("version: 9\nstorage_identifier: mcap\n"));
+        assert!(meta
+            .serialized_metadata()
+            .starts_with("version: 9\nstorage_identifier: mcap\n"));
     }
 }

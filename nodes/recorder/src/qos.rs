@@ -62,7 +62,9 @@ impl From<&QosProfile> for OfferedQos {
 
 fn duration(d: Option<Duration>) -> Yaml {
     let nanos = d.map_or(INFINITE_NANOS, |d| {
-        u64::try_from(d.as_nanos()).unwrap_or(INFINITE_NANOS).min(INFINITE_NANOS)
+        u64::try_from(d.as_nanos())
+            .unwrap_or(INFINITE_NANOS)
+            .min(INFINITE_NANOS)
     });
     Yaml::Map(vec![
         ("sec", Yaml::int(nanos / 1_000_000_000)),
@@ -80,16 +82,31 @@ impl OfferedQos {
         Yaml::Map(vec![
             ("history", Yaml::str(history)),
             ("depth", Yaml::int(depth)),
-            ("reliability", Yaml::str(if self.reliable { "reliable" } else { "best_effort" })),
+            (
+                "reliability",
+                Yaml::str(if self.reliable {
+                    "reliable"
+                } else {
+                    "best_effort"
+                }),
+            ),
             (
                 "durability",
-                Yaml::str(if self.transient_local { "transient_local" } else { "volatile" }),
+                Yaml::str(if self.transient_local {
+                    "transient_local"
+                } else {
+                    "volatile"
+                }),
             ),
             ("deadline", duration(self.deadline)),
             ("lifespan", duration(self.lifespan)),
             (
                 "liveliness",
-                Yaml::str(if self.manual_liveliness { "manual_by_topic" } else { "automatic" }),
+                Yaml::str(if self.manual_liveliness {
+                    "manual_by_topic"
+                } else {
+                    "automatic"
+                }),
             ),
             ("liveliness_lease_duration", duration(self.liveliness_lease)),
             ("avoid_ros_namespace_conventions", Yaml::Bool(false)),
@@ -119,7 +136,9 @@ mod tests {
     #[test]
     fn a_latched_profile_reads_like_rosbag2s() {
         let q = QosProfile::subscription_default()
-            .reliability(Reliability::Reliable { when_full: WhenFull::DEFAULT })
+            .reliability(Reliability::Reliable {
+                when_full: WhenFull::DEFAULT,
+            })
             .durability(Durability::TransientLocal)
             .history(History::KeepLast { depth: 1 });
         let text = offered_qos_profiles_text(&[OfferedQos::from(&q)]);
@@ -144,7 +163,10 @@ mod tests {
         };
         let text = offered_qos_profiles_text(&[q]);
         assert!(text.starts_with("- history: unknown\n  depth: 0\n  reliability: best_effort\n"));
-        assert!(text.contains("lifespan:\n    sec: 10\n    nsec: 500000000\n"), "{text}");
+        assert!(
+            text.contains("lifespan:\n    sec: 10\n    nsec: 500000000\n"),
+            "{text}"
+        );
         assert_eq!(offered_qos_profiles_text(&[]), "");
     }
 }
@@ -234,7 +256,11 @@ mod parse_tests {
             manual_liveliness: false,
             liveliness_lease: None,
         };
-        let b = OfferedQos { history: HistoryPolicy::Unknown, reliable: false, ..a.clone() };
+        let b = OfferedQos {
+            history: HistoryPolicy::Unknown,
+            reliable: false,
+            ..a.clone()
+        };
         let text = offered_qos_profiles_text(&[a.clone(), b.clone()]);
         assert_eq!(parse_offered_qos_profiles(&text), Some(vec![a, b]));
         assert_eq!(parse_offered_qos_profiles(""), Some(vec![]));

@@ -92,9 +92,12 @@ pub fn find_mcap(path: &Path) -> BagResult<PathBuf> {
 
 fn profile_of(buf: &[u8]) -> String {
     // The header record comes first.
-    match mcap::read::LinearReader::new_with_options(buf, mcap::read::Options::IgnoreEndMagic.into())
-        .ok()
-        .and_then(|mut records| records.next())
+    match mcap::read::LinearReader::new_with_options(
+        buf,
+        mcap::read::Options::IgnoreEndMagic.into(),
+    )
+    .ok()
+    .and_then(|mut records| records.next())
     {
         Some(Ok(mcap::records::Record::Header(h))) => h.profile,
         _ => String::new(),
@@ -110,7 +113,11 @@ impl Bag {
     pub fn open(path: &Path) -> BagResult<Self> {
         let mcap_path = find_mcap(path)?;
         let buf = fs::read(&mcap_path).map_err(BagError::io(&mcap_path))?;
-        let dir = if path.is_dir() { path } else { mcap_path.parent().unwrap_or(Path::new(".")) };
+        let dir = if path.is_dir() {
+            path
+        } else {
+            mcap_path.parent().unwrap_or(Path::new("."))
+        };
         // A file with a readable footer and summary was closed properly; without them
         // it was cut off, and reading stops at the first incomplete record.
         let summary = Summary::read(&buf).ok().flatten();
@@ -123,7 +130,9 @@ impl Bag {
             match item {
                 Ok(msg) => {
                     let channel = &msg.channel;
-                    channels.entry(channel.id).or_insert_with(|| channel_info(channel));
+                    channels
+                        .entry(channel.id)
+                        .or_insert_with(|| channel_info(channel));
                     messages.push(BagMessage {
                         channel_id: channel.id,
                         sequence: msg.sequence,
@@ -142,10 +151,15 @@ impl Bag {
         if let Some(summary) = &summary {
             // Channels without messages are only in the summary.
             for channel in summary.channels.values() {
-                channels.entry(channel.id).or_insert_with(|| channel_info(channel));
+                channels
+                    .entry(channel.id)
+                    .or_insert_with(|| channel_info(channel));
             }
         } else if truncated.is_none() {
-            truncated = Some(format!("no summary section after {} messages", messages.len()));
+            truncated = Some(format!(
+                "no summary section after {} messages",
+                messages.len()
+            ));
         }
         Ok(Self {
             profile: profile_of(&buf),

@@ -95,8 +95,10 @@ pub struct RawCdrDecoder;
 #[error("unreachable")]
 pub enum NoError {}
 
-const ENCODINGS: [RepresentationIdentifier; 2] =
-    [RepresentationIdentifier::CDR_LE, RepresentationIdentifier::CDR_BE];
+const ENCODINGS: [RepresentationIdentifier; 2] = [
+    RepresentationIdentifier::CDR_LE,
+    RepresentationIdentifier::CDR_BE,
+];
 
 impl DeserializerAdapter<RawSample> for RawCdr {
     type Error = NoError;
@@ -119,8 +121,16 @@ impl DefaultDecoder<RawSample> for RawCdr {
 impl<'de> rustdds::no_key::Decode<'de, RawSample> for RawCdrDecoder {
     type Error = NoError;
 
-    fn decode_bytes(self, input: &'de [u8], encoding: RepresentationIdentifier) -> Result<RawSample, NoError> {
-        let id = if encoding == RepresentationIdentifier::CDR_LE { 0x01 } else { 0x00 };
+    fn decode_bytes(
+        self,
+        input: &'de [u8],
+        encoding: RepresentationIdentifier,
+    ) -> Result<RawSample, NoError> {
+        let id = if encoding == RepresentationIdentifier::CDR_LE {
+            0x01
+        } else {
+            0x00
+        };
         let mut bytes = Vec::with_capacity(input.len() + 4);
         bytes.extend_from_slice(&[0x00, id, 0x00, 0x00]);
         bytes.extend_from_slice(input);
@@ -147,15 +157,25 @@ fn discovered_offers(participant: &rustdds::DomainParticipant, dds_topic: &str) 
         .map(|w| {
             let profile = QosProfile::from(&w.publication_topic_data.qos());
             // SEDP does not carry the history of remote writers.
-            OfferedQos { history: HistoryPolicy::Unknown, ..OfferedQos::from(&profile) }
+            OfferedQos {
+                history: HistoryPolicy::Unknown,
+                ..OfferedQos::from(&profile)
+            }
         })
         .collect()
 }
 
 enum Event {
     /// The first sample of topic `index` comes next: add its channel.
-    Topic { index: usize, offers: Vec<OfferedQos> },
-    Sample { index: usize, stamp: Stamp, data: Vec<u8> },
+    Topic {
+        index: usize,
+        offers: Vec<OfferedQos>,
+    },
+    Sample {
+        index: usize,
+        stamp: Stamp,
+        data: Vec<u8>,
+    },
 }
 
 /// Counts of what a recording wrote.
@@ -177,14 +197,20 @@ fn writer_thread(
         match events.recv_timeout(tick) {
             Ok(Event::Topic { index, offers }) => {
                 let t = &topics[index];
-                let offers = if offers.is_empty() { vec![OfferedQos::from(&t.qos)] } else { offers };
+                let offers = if offers.is_empty() {
+                    vec![OfferedQos::from(&t.qos)]
+                } else {
+                    offers
+                };
                 writer.add_topic(&t.name, &t.message_type, &offers)?;
             }
             Ok(Event::Sample { index, stamp, data }) => {
                 let t = &topics[index];
                 writer.write(&t.name, stamp, t.message_type.without_end_padding(&data))?;
             }
-            Err(mpsc::RecvTimeoutError::Timeout) => writer.flush_if_due(std::time::Instant::now())?,
+            Err(mpsc::RecvTimeoutError::Timeout) => {
+                writer.flush_if_due(std::time::Instant::now())?
+            }
             Err(mpsc::RecvTimeoutError::Disconnected) => return writer.finish(),
         }
     }
@@ -205,7 +231,12 @@ pub async fn record(
     options: WriterOptions,
     stop: impl Future<Output = ()>,
 ) -> Result<RecordSummary, RecordError> {
-    let dds = |what: String| move |e: rustdds::dds::CreateError| RecordError::Dds { what, reason: e.to_string() };
+    let dds = |what: String| {
+        move |e: rustdds::dds::CreateError| RecordError::Dds {
+            what,
+            reason: e.to_string(),
+        }
+    };
     let writer = BagWriter::create(&output, &options)?;
     let mut node = V2xNode::with_context(context, "/", "recorder")?;
     let participant = context.domain_participant();
@@ -216,12 +247,18 @@ pub async fn record(
     let mut readers = Vec::with_capacity(topics.len());
     let mut dds_names = Vec::with_capacity(topics.len());
     for t in &topics {
-        let name = Name::parse(&t.name).map_err(|e| RecordError::BadName { name: t.name.clone(), reason: format!("{e:?}") })?;
+        let name = Name::parse(&t.name).map_err(|e| RecordError::BadName {
+            name: t.name.clone(),
+            reason: format!("{e:?}"),
+        })?;
         let ty = MessageTypeName::new(t.message_type.package, t.message_type.name);
         let topic = node
             .ros_node()
             .create_topic(&name, ty, &t.qos)
-            .map_err(|e| RecordError::Dds { what: format!("topic {}", t.name), reason: e.to_string() })?;
+            .map_err(|e| RecordError::Dds {
+                what: format!("topic {}", t.name),
+                reason: e.to_string(),
+            })?;
         dds_names.push(rustdds::TopicDescription::name(&topic));
         let reader = subscriber
             .create_simple_datareader_no_key::<RawSample, RawCdr>(&topic, Some((&t.qos).into()))
@@ -229,7 +266,11 @@ pub async fn record(
         readers.push(reader);
     }
     node.start_spinner()?;
-    node.logger().info(format_args!("recording {} topics into {}", topics.len(), output.display()));
+    node.logger().info(format_args!(
+        "recording {} topics into {}",
+        topics.len(),
+        output.display()
+    ));
 
     let (tx, rx) = mpsc::channel();
     let tick = options_tick(&options);
@@ -240,11 +281,14 @@ pub async fn record(
         .map_err(|e| RecordError::Bag(BagError::io(&output)(e)))?;
 
     let mut merged = stream::select_all(
-        readers.iter().enumerate().map(|(i, r)| r.as_async_stream().map(move |s| (i, s)).boxed()),
+        readers
+            .iter()
+            .enumerate()
+            .map(|(i, r)| r.as_async_stream().map(move |s| (i, s)).boxed()),
     );
     let mut seen = vec![false; topics.len()];
     let mut receive_errors = 0u64;
-        tokio::pin!(stop);
+    tokio::pin!(stop);
     loop {
         tokio::select! {
             () = &mut stop => break,
@@ -281,14 +325,23 @@ pub async fn record(
             m.topics.len(),
             output.display()
         )),
-        Err(e) => node.logger().error(format_args!("the bag is incomplete: {e}")),
+        Err(e) => node
+            .logger()
+            .error(format_args!("the bag is incomplete: {e}")),
     }
     node.shutdown().await;
-    Ok(RecordSummary { metadata: written?, receive_errors })
+    Ok(RecordSummary {
+        metadata: written?,
+        receive_errors,
+    })
 }
 
 fn options_tick(options: &WriterOptions) -> Duration {
-    options.flush_interval_value().map_or(Duration::from_millis(500), |d| (d / 2).max(Duration::from_millis(10)))
+    options
+        .flush_interval_value()
+        .map_or(Duration::from_millis(500), |d| {
+            (d / 2).max(Duration::from_millis(10))
+        })
 }
 
 #[cfg(test)]
@@ -298,9 +351,13 @@ mod tests {
 
     #[test]
     fn raw_decoder_restores_the_encapsulation_header() {
-        let le = RawCdrDecoder.decode_bytes(&[1, 2, 3], RepresentationIdentifier::CDR_LE).unwrap();
+        let le = RawCdrDecoder
+            .decode_bytes(&[1, 2, 3], RepresentationIdentifier::CDR_LE)
+            .unwrap();
         assert_eq!(le.0, [0, 1, 0, 0, 1, 2, 3]);
-        let be = RawCdrDecoder.decode_bytes(&[9], RepresentationIdentifier::CDR_BE).unwrap();
+        let be = RawCdrDecoder
+            .decode_bytes(&[9], RepresentationIdentifier::CDR_BE)
+            .unwrap();
         assert_eq!(be.0, [0, 0, 0, 0, 9]);
     }
 
@@ -320,7 +377,9 @@ pub const ROSOUT: &str = "/rosout";
 fn rosout_qos() -> QosProfile {
     use ros2_client::qos::{History, Reliability, WhenFull};
     QosProfile::subscription_default()
-        .reliability(Reliability::Reliable { when_full: WhenFull::DEFAULT })
+        .reliability(Reliability::Reliable {
+            when_full: WhenFull::DEFAULT,
+        })
         .history(History::KeepLast { depth: 1000 })
 }
 
@@ -331,11 +390,19 @@ pub fn graph_topics() -> Vec<RecordTopic> {
         .into_iter()
         .filter_map(|t| {
             let message_type = crate::catalog::lookup(t.type_name)?;
-            Some(RecordTopic { name: t.name, message_type, qos: t.qos })
+            Some(RecordTopic {
+                name: t.name,
+                message_type,
+                qos: t.qos,
+            })
         })
         .collect();
     if let Some(log) = crate::catalog::lookup("rcl_interfaces/msg/Log") {
-        topics.push(RecordTopic { name: ROSOUT.to_string(), message_type: log, qos: rosout_qos() });
+        topics.push(RecordTopic {
+            name: ROSOUT.to_string(),
+            message_type: log,
+            qos: rosout_qos(),
+        });
     }
     topics
 }
@@ -348,7 +415,12 @@ mod graph_tests {
     fn graph_topics_cover_the_table_clock_and_rosout() {
         let topics = graph_topics();
         assert_eq!(topics.len(), v2x_ros::topics::all().len() + 1);
-        for name in ["/v2x/vehicle_states", "/v2x/negotiation/records", "/clock", "/rosout"] {
+        for name in [
+            "/v2x/vehicle_states",
+            "/v2x/negotiation/records",
+            "/clock",
+            "/rosout",
+        ] {
             assert!(topics.iter().any(|t| t.name == name), "{name}");
         }
         let clock = topics.iter().find(|t| t.name == "/clock").unwrap();

@@ -38,9 +38,15 @@ pub fn recover(dir: &Path) -> BagResult<RecoverReport> {
         if missing {
             write_metadata_yaml(dir, &metadata)?;
         }
-        return Ok(RecoverReport { metadata, damaged_copy: None, wrote_metadata_yaml: missing });
+        return Ok(RecoverReport {
+            metadata,
+            damaged_copy: None,
+            wrote_metadata_yaml: missing,
+        });
     }
-    let name = dir.file_name().ok_or_else(|| BagError::BadDirectory(dir.to_path_buf()))?;
+    let name = dir
+        .file_name()
+        .ok_or_else(|| BagError::BadDirectory(dir.to_path_buf()))?;
     let staging = dir.join(".recovering");
     let staged_dir = staging.join(name);
     let staged = write_copy(&bag, &staged_dir)?;
@@ -49,18 +55,35 @@ pub fn recover(dir: &Path) -> BagResult<RecoverReport> {
     fs::rename(&staged, &bag.mcap_path).map_err(BagError::io(&bag.mcap_path))?;
     fs::remove_dir_all(&staging).map_err(BagError::io(&staging))?;
     write_metadata_yaml(dir, &metadata)?;
-    Ok(RecoverReport { metadata, damaged_copy: Some(damaged), wrote_metadata_yaml: true })
+    Ok(RecoverReport {
+        metadata,
+        damaged_copy: Some(damaged),
+        wrote_metadata_yaml: true,
+    })
 }
 
 fn qos_of(channel: &ChannelInfo) -> Vec<crate::qos::OfferedQos> {
-    let text = channel.metadata.get("offered_qos_profiles").map_or("", String::as_str);
+    let text = channel
+        .metadata
+        .get("offered_qos_profiles")
+        .map_or("", String::as_str);
     parse_offered_qos_profiles(text).unwrap_or_default()
 }
 
 /// The metadata of `bag`'s messages, for a `metadata.yaml` beside its MCAP file.
 fn metadata_from_bag(bag: &Bag) -> BagMetadata {
-    let start = bag.messages.iter().map(|m| m.log_time_ns).min().unwrap_or(0);
-    let end = bag.messages.iter().map(|m| m.log_time_ns).max().unwrap_or(0);
+    let start = bag
+        .messages
+        .iter()
+        .map(|m| m.log_time_ns)
+        .min()
+        .unwrap_or(0);
+    let end = bag
+        .messages
+        .iter()
+        .map(|m| m.log_time_ns)
+        .max()
+        .unwrap_or(0);
     let topics = bag
         .channels
         .values()
@@ -69,7 +92,11 @@ fn metadata_from_bag(bag: &Bag) -> BagMetadata {
             type_name: c.type_name.clone(),
             serialization_format: c.message_encoding.clone(),
             offered_qos_profiles: qos_of(c),
-            type_description_hash: c.metadata.get("topic_type_hash").cloned().unwrap_or_default(),
+            type_description_hash: c
+                .metadata
+                .get("topic_type_hash")
+                .cloned()
+                .unwrap_or_default(),
             message_count: bag.messages.iter().filter(|m| m.channel_id == c.id).count() as u64,
         })
         .collect();
@@ -90,10 +117,18 @@ fn metadata_from_bag(bag: &Bag) -> BagMetadata {
 fn write_copy(bag: &Bag, out: &Path) -> BagResult<PathBuf> {
     let mut writer = BagWriter::create(out, &WriterOptions::new().flush_interval(None))?;
     for channel in bag.channels.values() {
-        writer.add_topic_with_schema(&channel.topic, &channel.type_name, &channel.definition, &qos_of(channel))?;
+        writer.add_topic_with_schema(
+            &channel.topic,
+            &channel.type_name,
+            &channel.definition,
+            &qos_of(channel),
+        )?;
     }
     for msg in &bag.messages {
-        let stamp = Stamp { log_time_ns: msg.log_time_ns, publish_time_ns: msg.publish_time_ns };
+        let stamp = Stamp {
+            log_time_ns: msg.log_time_ns,
+            publish_time_ns: msg.publish_time_ns,
+        };
         writer.write(&bag.channel(msg).topic, stamp, &msg.data)?;
     }
     let path = writer.mcap_path().to_path_buf();

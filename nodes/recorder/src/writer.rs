@@ -210,7 +210,12 @@ impl BagWriter {
     /// # Errors
     /// [`BagError::TopicTypeMismatch`] for the same topic with another type, or an MCAP
     /// error.
-    pub fn add_topic(&mut self, topic: &str, ty: &MessageType, qos: &[OfferedQos]) -> BagResult<()> {
+    pub fn add_topic(
+        &mut self,
+        topic: &str,
+        ty: &MessageType,
+        qos: &[OfferedQos],
+    ) -> BagResult<()> {
         self.add_topic_with_schema(topic, ty.type_name, ty.definition, qos)
     }
 
@@ -248,7 +253,10 @@ impl BagWriter {
             }
         };
         let metadata = BTreeMap::from([
-            ("offered_qos_profiles".to_string(), offered_qos_profiles_text(qos)),
+            (
+                "offered_qos_profiles".to_string(),
+                offered_qos_profiles_text(qos),
+            ),
             ("topic_type_hash".to_string(), String::new()),
         ]);
         let id = self
@@ -263,7 +271,14 @@ impl BagWriter {
             type_description_hash: String::new(),
             message_count: 0,
         };
-        self.channels.insert(topic.to_string(), Channel { id, meta, sequence: 0 });
+        self.channels.insert(
+            topic.to_string(),
+            Channel {
+                id,
+                meta,
+                sequence: 0,
+            },
+        );
         Ok(())
     }
 
@@ -290,7 +305,10 @@ impl BagWriter {
             .map_err(BagError::mcap(&self.mcap_path))?;
         channel.meta.message_count += 1;
         self.message_count += 1;
-        self.first_log_ns = Some(self.first_log_ns.map_or(stamp.log_time_ns, |t| t.min(stamp.log_time_ns)));
+        self.first_log_ns = Some(
+            self.first_log_ns
+                .map_or(stamp.log_time_ns, |t| t.min(stamp.log_time_ns)),
+        );
         self.last_log_ns = self.last_log_ns.max(stamp.log_time_ns);
         self.unflushed = true;
         self.flush_if_due(Instant::now())
@@ -345,15 +363,24 @@ impl BagWriter {
         let record = Metadata {
             name: "rosbag2".to_string(),
             metadata: BTreeMap::from([
-                ("serialized_metadata".to_string(), meta.serialized_metadata()),
+                (
+                    "serialized_metadata".to_string(),
+                    meta.serialized_metadata(),
+                ),
                 ("ROS_DISTRO".to_string(), ROS_DISTRO.to_string()),
             ]),
         };
-        self.mcap.write_metadata(&record).map_err(BagError::mcap(&self.mcap_path))?;
-        self.mcap.finish().map_err(BagError::mcap(&self.mcap_path))?;
+        self.mcap
+            .write_metadata(&record)
+            .map_err(BagError::mcap(&self.mcap_path))?;
+        self.mcap
+            .finish()
+            .map_err(BagError::mcap(&self.mcap_path))?;
         let mut file = self.mcap.into_inner();
         file.flush().map_err(BagError::io(&self.mcap_path))?;
-        file.get_ref().sync_all().map_err(BagError::io(&self.mcap_path))?;
+        file.get_ref()
+            .sync_all()
+            .map_err(BagError::io(&self.mcap_path))?;
         write_metadata_yaml(&self.dir, &meta)?;
         Ok(meta)
     }

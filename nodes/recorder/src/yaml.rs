@@ -34,7 +34,8 @@ impl Yaml {
     }
 
     fn is_block(&self) -> bool {
-        matches!(self, Self::Seq(s) if !s.is_empty()) || matches!(self, Self::Map(m) if !m.is_empty())
+        matches!(self, Self::Seq(s) if !s.is_empty())
+            || matches!(self, Self::Map(m) if !m.is_empty())
     }
 
     fn scalar(&self) -> String {
@@ -96,7 +97,8 @@ fn emit_child(out: &mut String, value: &Yaml, indent: usize) {
 /// A plain scalar when YAML reads it back as the same string, otherwise double-quoted.
 fn quote(s: &str) -> String {
     let plain = !s.is_empty()
-        && s.chars().all(|c| c.is_ascii_alphanumeric() || "_/.-".contains(c))
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "_/.-".contains(c))
         && s.starts_with(|c: char| c.is_ascii_alphabetic() || c == '/' || c == '_')
         && !matches!(
             s.to_ascii_lowercase().as_str(),
@@ -123,7 +125,10 @@ mod tests {
                 "profiles",
                 Yaml::Seq(vec![Yaml::Map(vec![
                     ("history", Yaml::str("keep_last")),
-                    ("deadline", Yaml::Map(vec![("sec", Yaml::int(1)), ("nsec", Yaml::int(0))])),
+                    (
+                        "deadline",
+                        Yaml::Map(vec![("sec", Yaml::int(1)), ("nsec", Yaml::int(0))]),
+                    ),
                 ])]),
             ),
             ("paths", Yaml::Seq(vec![Yaml::str("bag_0.mcap")])),
@@ -139,10 +144,18 @@ mod tests {
 
     #[test]
     fn ambiguous_strings_are_quoted() {
-        for s in ["", "true", "No", "12", "1.5", "a: b", "x\ny", "-x", "#c", "~"] {
+        for s in [
+            "", "true", "No", "12", "1.5", "a: b", "x\ny", "-x", "#c", "~",
+        ] {
             assert!(quote(s).starts_with('"'), "{s}");
         }
-        for s in ["jazzy", "mcap", "v2x_msgs/msg/VehicleState", "/clock", "cdr"] {
+        for s in [
+            "jazzy",
+            "mcap",
+            "v2x_msgs/msg/VehicleState",
+            "/clock",
+            "cdr",
+        ] {
             assert_eq!(quote(s), s);
         }
         assert_eq!(quote("x\ny"), "\"x\\ny\"");

@@ -4,9 +4,13 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use v2x_msgs::msg::{GroupAssignment, NegotiationRecord, PairConsistency, PassOrder, PassOrderEntry, VehicleGroup};
+use v2x_msgs::msg::{
+    GroupAssignment, NegotiationRecord, PairConsistency, PassOrder, PassOrderEntry, VehicleGroup,
+};
 use v2x_msgs::{from_cdr, to_cdr, RosMessage};
-use v2x_recorder::{catalog, events, info, recover, Bag, BagWriter, EventKind, OfferedQos, Stamp, WriterOptions};
+use v2x_recorder::{
+    catalog, events, info, recover, Bag, BagWriter, EventKind, OfferedQos, Stamp, WriterOptions,
+};
 
 struct TempDir(PathBuf);
 
@@ -52,7 +56,10 @@ fn add<M: RosMessage>(bag: &mut BagWriter, topic: &str) {
 }
 
 fn stamp(i: u64) -> Stamp {
-    Stamp { log_time_ns: 1_000_000_000 + i * 100_000_000, publish_time_ns: 999_000_000 + i * 100_000_000 }
+    Stamp {
+        log_time_ns: 1_000_000_000 + i * 100_000_000,
+        publish_time_ns: 999_000_000 + i * 100_000_000,
+    }
 }
 
 /// Writes 2 records, a division and an order; returns the bag directory.
@@ -65,25 +72,40 @@ fn write_bag(root: &Path) -> PathBuf {
     let groups = GroupAssignment {
         division_id: 4,
         k: 1,
-        groups: vec![VehicleGroup { group_id: 1, vehicle_ids: vec!["cav1".into(), "cav2".into()] }],
+        groups: vec![VehicleGroup {
+            group_id: 1,
+            vehicle_ids: vec!["cav1".into(), "cav2".into()],
+        }],
         silhouette: f64::NAN,
         ..Default::default()
     };
-    bag.write("/v2x/groups", stamp(0), &to_cdr(&groups).unwrap()).unwrap();
+    bag.write("/v2x/groups", stamp(0), &to_cdr(&groups).unwrap())
+        .unwrap();
     for round in 1..=2 {
-        bag.write("/v2x/negotiation/records", stamp(u64::from(round)), &to_cdr(&record_of(round)).unwrap())
-            .unwrap();
+        bag.write(
+            "/v2x/negotiation/records",
+            stamp(u64::from(round)),
+            &to_cdr(&record_of(round)).unwrap(),
+        )
+        .unwrap();
     }
     let order = PassOrder {
         division_id: 4,
         source: PassOrder::SOURCE_INTER_GROUP,
         entries: vec![
-            PassOrderEntry { vehicle_id: "cav1".into(), group_id: 1 },
-            PassOrderEntry { vehicle_id: "cav2".into(), group_id: 1 },
+            PassOrderEntry {
+                vehicle_id: "cav1".into(),
+                group_id: 1,
+            },
+            PassOrderEntry {
+                vehicle_id: "cav2".into(),
+                group_id: 1,
+            },
         ],
         ..Default::default()
     };
-    bag.write("/v2x/pass_order", stamp(3), &to_cdr(&order).unwrap()).unwrap();
+    bag.write("/v2x/pass_order", stamp(3), &to_cdr(&order).unwrap())
+        .unwrap();
     bag.finish().unwrap();
     dir
 }
@@ -94,10 +116,14 @@ fn a_finished_bag_reads_back_with_its_metadata() {
     let dir = write_bag(&tmp.0);
     assert!(dir.join("run_0.mcap").is_file());
     let yaml = fs::read_to_string(dir.join("metadata.yaml")).unwrap();
-    assert!(yaml.starts_with("rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n"));
+    assert!(yaml
+        .starts_with("rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n"));
     assert!(yaml.contains("  message_count: 4\n"), "{yaml}");
     assert!(yaml.contains("name: /v2x/negotiation/records\n"), "{yaml}");
-    assert!(yaml.contains("duration:\n    nanoseconds: 300000000\n"), "{yaml}");
+    assert!(
+        yaml.contains("duration:\n    nanoseconds: 300000000\n"),
+        "{yaml}"
+    );
 
     let bag = Bag::open(&dir).unwrap();
     assert_eq!(bag.profile, "ros2");
@@ -109,18 +135,39 @@ fn a_finished_bag_reads_back_with_its_metadata() {
         .map(|m| from_cdr(&m.data).unwrap())
         .collect();
     assert_eq!(records, vec![record_of(1), record_of(2)]);
-    let ch = bag.channels.values().find(|c| c.topic == "/v2x/groups").unwrap();
-    assert_eq!((ch.type_name.as_str(), ch.schema_encoding.as_str()), ("v2x_msgs/msg/GroupAssignment", "ros2msg"));
+    let ch = bag
+        .channels
+        .values()
+        .find(|c| c.topic == "/v2x/groups")
+        .unwrap();
+    assert_eq!(
+        (ch.type_name.as_str(), ch.schema_encoding.as_str()),
+        ("v2x_msgs/msg/GroupAssignment", "ros2msg")
+    );
     assert_eq!(ch.definition, GroupAssignment::DEFINITION);
     assert!(ch.metadata["offered_qos_profiles"].starts_with("- history: keep_last\n"));
 
     let summary = info(&dir).unwrap();
     assert_eq!(summary.message_count, 4);
     assert_eq!(summary.duration_ns(), 300_000_000);
-    let counts: Vec<(&str, u64)> = summary.topics.iter().map(|t| (t.name.as_str(), t.message_count)).collect();
-    assert_eq!(counts, [("/v2x/groups", 1), ("/v2x/negotiation/records", 2), ("/v2x/pass_order", 1)]);
+    let counts: Vec<(&str, u64)> = summary
+        .topics
+        .iter()
+        .map(|t| (t.name.as_str(), t.message_count))
+        .collect();
+    assert_eq!(
+        counts,
+        [
+            ("/v2x/groups", 1),
+            ("/v2x/negotiation/records", 2),
+            ("/v2x/pass_order", 1)
+        ]
+    );
     let text = summary.to_string();
-    assert!(text.contains("Messages:          4\n") && text.contains("Complete:          yes"), "{text}");
+    assert!(
+        text.contains("Messages:          4\n") && text.contains("Complete:          yes"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -129,15 +176,26 @@ fn negotiations_export_rounds_groups_and_orders_as_json_lines() {
     let dir = write_bag(&tmp.0);
     let evs = events(&Bag::open(&dir).unwrap()).unwrap();
     let kinds: Vec<EventKind> = evs.iter().map(|e| e.kind).collect();
-    assert_eq!(kinds, [EventKind::Groups, EventKind::Round, EventKind::Round, EventKind::Order]);
+    assert_eq!(
+        kinds,
+        [
+            EventKind::Groups,
+            EventKind::Round,
+            EventKind::Round,
+            EventKind::Order
+        ]
+    );
     assert_eq!(evs[1].message["request"], "who goes first? (round 1)");
     assert_eq!(evs[1].message["pairs"][0]["a_first_share"], 0.75);
     assert_eq!(evs[0].message["silhouette"], serde_json::Value::Null);
     assert_eq!(evs[3].message["entries"][1]["vehicle_id"], "cav2");
     let mut out = Vec::new();
     v2x_recorder::write_json_lines(&evs, &mut out).unwrap();
-    let lines: Vec<serde_json::Value> =
-        String::from_utf8(out).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let lines: Vec<serde_json::Value> = String::from_utf8(out)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
     assert_eq!(lines.len(), 4);
     assert_eq!(lines[2]["kind"], "round");
     assert_eq!(lines[2]["message"]["settled"], true);
@@ -153,12 +211,21 @@ fn a_cut_off_bag_reads_up_to_its_last_chunk_and_recovers() {
     let mut bag = BagWriter::create(&dir, &WriterOptions::new().flush_interval(None)).unwrap();
     add::<NegotiationRecord>(&mut bag, "/v2x/negotiation/records");
     for round in 1..=3 {
-        bag.write("/v2x/negotiation/records", stamp(u64::from(round)), &to_cdr(&record_of(round)).unwrap())
-            .unwrap();
+        bag.write(
+            "/v2x/negotiation/records",
+            stamp(u64::from(round)),
+            &to_cdr(&record_of(round)).unwrap(),
+        )
+        .unwrap();
     }
     bag.flush().unwrap();
     let on_disk = fs::read(bag.mcap_path()).unwrap();
-    bag.write("/v2x/negotiation/records", stamp(4), &to_cdr(&record_of(4)).unwrap()).unwrap();
+    bag.write(
+        "/v2x/negotiation/records",
+        stamp(4),
+        &to_cdr(&record_of(4)).unwrap(),
+    )
+    .unwrap();
     bag.flush().unwrap();
     let later = fs::read(bag.mcap_path()).unwrap();
     drop(bag);
@@ -171,7 +238,10 @@ fn a_cut_off_bag_reads_up_to_its_last_chunk_and_recovers() {
     assert!(read.truncated.is_some());
     assert!(!read.has_metadata_yaml);
     let summary = info(&dir).unwrap();
-    assert!(summary.to_string().contains("Complete:          no"), "{summary}");
+    assert!(
+        summary.to_string().contains("Complete:          no"),
+        "{summary}"
+    );
 
     let report = recover(&dir).unwrap();
     assert_eq!(report.metadata.message_count, 3);
@@ -179,7 +249,11 @@ fn a_cut_off_bag_reads_up_to_its_last_chunk_and_recovers() {
     let fixed = Bag::open(&dir).unwrap();
     assert!(fixed.truncated.is_none());
     assert!(fixed.has_metadata_yaml);
-    let rounds: Vec<u32> = fixed.messages.iter().map(|m| from_cdr::<NegotiationRecord>(&m.data).unwrap().round).collect();
+    let rounds: Vec<u32> = fixed
+        .messages
+        .iter()
+        .map(|m| from_cdr::<NegotiationRecord>(&m.data).unwrap().round)
+        .collect();
     assert_eq!(rounds, [1, 2, 3]);
     let ch = fixed.channels.values().next().unwrap();
     assert!(ch.metadata["offered_qos_profiles"].contains("reliability: reliable"));
@@ -192,14 +266,29 @@ fn a_cut_off_bag_reads_up_to_its_last_chunk_and_recovers() {
 fn bad_directories_and_topics_are_errors() {
     let tmp = TempDir::new("errors");
     let dir = write_bag(&tmp.0);
-    assert!(matches!(BagWriter::create(&dir, &WriterOptions::new()), Err(v2x_recorder::BagError::Exists(_))));
-    assert!(matches!(Bag::open(&tmp.0.join("nope")), Err(v2x_recorder::BagError::Io { .. })));
+    assert!(matches!(
+        BagWriter::create(&dir, &WriterOptions::new()),
+        Err(v2x_recorder::BagError::Exists(_))
+    ));
+    assert!(matches!(
+        Bag::open(&tmp.0.join("nope")),
+        Err(v2x_recorder::BagError::Io { .. })
+    ));
     let empty = tmp.0.join("empty");
     fs::create_dir(&empty).unwrap();
-    assert!(matches!(Bag::open(&empty), Err(v2x_recorder::BagError::NotABag(_))));
+    assert!(matches!(
+        Bag::open(&empty),
+        Err(v2x_recorder::BagError::NotABag(_))
+    ));
     let mut bag = BagWriter::create(&tmp.0.join("other"), &WriterOptions::new()).unwrap();
-    assert!(matches!(bag.write("/nope", stamp(0), &[0, 1, 0, 0]), Err(v2x_recorder::BagError::UnknownTopic(_))));
+    assert!(matches!(
+        bag.write("/nope", stamp(0), &[0, 1, 0, 0]),
+        Err(v2x_recorder::BagError::UnknownTopic(_))
+    ));
     add::<PassOrder>(&mut bag, "/t");
     let ty = catalog::lookup(GroupAssignment::TYPE_NAME).unwrap();
-    assert!(matches!(bag.add_topic("/t", &ty, &[]), Err(v2x_recorder::BagError::TopicTypeMismatch { .. })));
+    assert!(matches!(
+        bag.add_topic("/t", &ty, &[]),
+        Err(v2x_recorder::BagError::TopicTypeMismatch { .. })
+    ));
 }
