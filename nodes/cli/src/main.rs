@@ -27,6 +27,8 @@ enum Command {
     Group(pipeline::GroupArgs),
     /// Conflicts, pass-order negotiation (ivd, ign, iign) and plans of a scene.
     Negotiate(negotiate::NegotiateArgs),
+    /// Recorded bags: info, negotiation records as JSON lines, recovery.
+    Bag(v2x_recorder::cli::BagArgs),
 }
 
 fn main() -> ExitCode {
@@ -45,6 +47,7 @@ fn main() -> ExitCode {
         Command::Mam(args) => pipeline::mam(args),
         Command::Group(args) => pipeline::group(args),
         Command::Negotiate(args) => negotiate::run(args),
+        Command::Bag(args) => args.run(&mut std::io::stdout().lock()).map_err(anyhow::Error::from),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
