@@ -264,3 +264,67 @@ mod tests {
         assert!(bad.validate().is_err());
     }
 }
+
+/// When a vehicle occupies a zone given by arc lengths along its route: the first time
+/// its arc length reaches `enter` and the first time it passes `exit`, interpolated
+/// linearly between samples `(t, s)`. `None` if it never reaches `enter`; the exit is
+/// `None` if it is still inside at the last sample.
+pub fn zone_interval(track: &[(f64, f64)], enter: f64, exit: f64) -> Option<(f64, Option<f64>)> {
+    let crossing = |level: f64| -> Option<f64> {
+        let first = track.first()?;
+        if first.1 >= level {
+            return Some(first.0);
+        }
+        track.windows(2).find(|w| w[1].1 >= level).map(|w| {
+            let (t0, s0, t1, s1) = (w[0].0, w[0].1, w[1].0, w[1].1);
+            t0 + (t1 - t0) * (level - s0) / (s1 - s0)
+        })
+    };
+    let entry = crossing(enter)?;
+    Some((entry, crossing(exit)))
+}
+
+/// PET at one conflict zone, from arc-length tracks `(t, s)` of two vehicles and each
+/// one's zone `[enter, exit]` in its own arc length.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ZonePet {
+    /// Whether vehicle `a` entered the zone first.
+    pub a_first: bool,
+    /// Time from the first vehicle leaving the zone to the second entering it (s);
+    /// negative when both were inside at once.
+    pub pet: f64,
+}
+
+/// [`ZonePet`] of two tracks; `None` unless both entered the zone. A first vehicle that
+/// never leaves counts as leaving at its last sample, so an overlap stays negative.
+pub fn zone_pet(a: &[(f64, f64)], zone_a: [f64; 2], b: &[(f64, f64)], zone_b: [f64; 2]) -> Option<ZonePet> {
+    let (a_in, a_out) = zone_interval(a, zone_a[0], zone_a[1])?;
+    let (b_in, b_out) = zone_interval(b, zone_b[0], zone_b[1])?;
+    let last = |track: &[(f64, f64)]| track.last().map_or(f64::INFINITY, |p| p.0);
+    let a_first = a_in <= b_in;
+    let pet = if a_first { b_in - a_out.unwrap_or(last(a)) } else { a_in - b_out.unwrap_or(last(b)) };
+    Some(ZonePet { a_first, pet })
+}
+
+#[cfg(test)]
+mod zone_tests {
+    use super::*;
+
+    #[test]
+    fn zone_pet_by_hand() {
+        // a at 10 m/s from s = 0: zone [20, 30] -> inside from t = 2 to t = 3.
+        let a: Vec<(f64, f64)> = (0..=60).map(|k| (0.1 * k as f64, k as f64)).collect();
+        // b at 5 m/s from s = 0: zone [20, 24] -> enters at t = 4 (after a left at 3).
+        let b: Vec<(f64, f64)> = (0..=60).map(|k| (0.1 * k as f64, 0.5 * k as f64)).collect();
+        let p = zone_pet(&a, [20.0, 30.0], &b, [20.0, 24.0]).unwrap();
+        assert!(p.a_first);
+        assert!((p.pet - 1.0).abs() < 1e-9, "{p:?}");
+        let q = zone_pet(&b, [20.0, 24.0], &a, [20.0, 30.0]).unwrap();
+        assert!(!q.a_first && (q.pet - 1.0).abs() < 1e-9);
+        // Overlap: b's zone starts at 12 m (t = 2.4) while a is inside [2, 3].
+        assert!(zone_pet(&a, [20.0, 30.0], &b, [12.0, 20.0]).unwrap().pet < 0.0);
+        // b never reaches the zone.
+        assert_eq!(zone_pet(&a, [20.0, 30.0], &b, [50.0, 60.0]), None);
+        assert_eq!(zone_interval(&a, 55.0, 70.0), Some((5.5, None)));
+    }
+}

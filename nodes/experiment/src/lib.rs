@@ -2,6 +2,7 @@
 //! through the node graph, one [`EpisodeRecord`] per episode, aggregated into a
 //! [`Summary`] (Table II layout) and figures in the spirit of Fig. 4 and Fig. 5.
 
+pub mod evaluate;
 pub mod figures;
 pub mod grid;
 pub mod record;
