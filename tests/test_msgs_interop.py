@@ -17,6 +17,7 @@ import queue
 import re
 import signal
 import subprocess
+import tempfile
 import threading
 import time
 
@@ -24,7 +25,7 @@ import pytest
 import rclpy
 from ament_index_python.packages import get_package_share_directory
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 
 from cdr_layout import compare
@@ -56,12 +57,14 @@ class Echo:
 
     def __init__(self, binary: pathlib.Path, env: dict, prefix: str):
         self.prefix = prefix
+        # A file, not a pipe: nobody drains stderr while the test runs.
+        self.stderr = tempfile.TemporaryFile(mode="w+")
         self.proc = subprocess.Popen(
             [str(binary), "--prefix", prefix],
             env=env,
             stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
+            stderr=self.stderr,
             text=True,
         )
         self.events: queue.Queue = queue.Queue()
@@ -76,7 +79,7 @@ class Echo:
         deadline = time.monotonic() + TIMEOUT
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
-                raise AssertionError(f"echo exited {self.proc.returncode}: {self.proc.stderr.read()}")
+                raise AssertionError(f"echo exited {self.proc.returncode}: {self.stderr_text()}")
             try:
                 event = self.events.get(timeout=0.2)
             except queue.Empty:
@@ -86,6 +89,10 @@ class Echo:
             if event["event"] == kind and (type_name is None or event["type"] == type_name):
                 return event
         raise AssertionError(f"no {kind} event for {type_name} within {TIMEOUT} s")
+
+    def stderr_text(self) -> str:
+        self.stderr.seek(0)
+        return self.stderr.read()
 
     def stop(self) -> int:
         self.proc.send_signal(signal.SIGINT)
@@ -123,13 +130,22 @@ def _spin_until(executor, condition, what: str):
     raise AssertionError(f"timed out waiting for {what}")
 
 
-def _send_to_echo(echo, py_node, msg) -> tuple:
-    """Publishes `msg` to the echo; returns (the value echoed back, Rust's CDR bytes)."""
+def _send_to_echo(echo, py_node, msg, is_echo=None) -> tuple:
+    """Publishes `msg` to the echo; returns (the value echoed back, Rust's CDR bytes).
+
+    The echo's output is transient local, so a new subscription may first get what an
+    earlier test sent: the echo is the first value for which `is_echo` (default: equal to
+    `msg`) holds."""
+    is_echo = is_echo or (lambda m: m == msg)
     node, executor = py_node
     cls = type(msg)
     type_name = f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
     base = f"{echo.prefix}/{type_name.split('/')[0]}/{cls.__name__}"
-    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    # As the echo's: transient local, so that a sample written before the other end has
+    # matched it (discovery is not symmetric in time) is still delivered.
+    qos = QoSProfile(
+        depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+    )
     received = []
     pub = node.create_publisher(cls, f"{base}/in", qos)
     sub = node.create_subscription(cls, f"{base}/out", received.append, qos)
@@ -141,16 +157,31 @@ def _send_to_echo(echo, py_node, msg) -> tuple:
         )
         pub.publish(msg)
         event = echo.next_event("received", type_name)
-        _spin_until(executor, lambda: received, f"the echoed {type_name}")
+        _spin_until(executor, lambda: any(map(is_echo, received)), f"the echoed {type_name}")
     finally:
         node.destroy_publisher(pub)
         node.destroy_subscription(sub)
-    return received[0], bytes.fromhex(event["cdr"])
+    return next(filter(is_echo, received)), bytes.fromhex(event["cdr"])
 
 
-def test_echo_covers_every_type(echo):
+def test_echo_covers_every_type_on_the_private_domain(echo, domain_id):
     assert sorted(echo.ready["types"]) == TYPE_NAMES
-    assert echo.ready["domain_id"] == int(os.environ.get("ROS_DOMAIN_ID", echo.ready["domain_id"]))
+    assert echo.ready["domain_id"] == domain_id
+
+
+def test_rust_node_and_topics_show_in_the_rclpy_graph(echo, py_node):
+    node, executor = py_node
+    want_topic = f"{echo.prefix}/v2x_msgs/VehicleStateArray/in"
+
+    def visible():
+        names = node.get_node_names_and_namespaces()
+        topics = dict(node.get_topic_names_and_types())
+        return ("v2x_msgs_echo", "/") in names and want_topic in topics
+
+    _spin_until(executor, visible, "the echo node in the graph")
+    topics = dict(node.get_topic_names_and_types())
+    assert topics[want_topic] == ["v2x_msgs/msg/VehicleStateArray"]
+    assert topics[f"{echo.prefix}/std_msgs/Header/out"] == ["std_msgs/msg/Header"]
 
 
 @pytest.mark.parametrize("type_name", TYPE_NAMES)
@@ -158,8 +189,7 @@ def test_round_trip_and_bytes(type_name, echo, py_node):
     cls = _message_class(type_name)
     sent = Filler(seed=len(type_name)).fill(cls())
     assert sent != cls(), "the filled value must differ from the default"
-    got, rust_bytes = _send_to_echo(echo, py_node, sent)
-    assert got == sent
+    _, rust_bytes = _send_to_echo(echo, py_node, sent)
     problems = compare(rust_bytes, serialize_message(sent), sent)
     assert not problems, "\n".join(problems)
 
@@ -169,8 +199,8 @@ def test_nan_and_empty_values_survive(echo, py_node):
     from v2x_msgs.msg import GroupAssignment
 
     sent = GroupAssignment(silhouette=math.nan, k=0, division_id=7)
-    got, rust_bytes = _send_to_echo(echo, py_node, sent)
-    assert math.isnan(got.silhouette) and got.groups == [] and got.division_id == 7
+    got, rust_bytes = _send_to_echo(echo, py_node, sent, lambda m: m.division_id == 7)
+    assert math.isnan(got.silhouette) and got.groups == [] and got.k == 0
     assert not compare(rust_bytes, serialize_message(sent), sent)
 
 
@@ -255,3 +285,27 @@ def test_rust_bytes_decode_with_mcap_ros2(definitions, echo, py_node):
     assert [v.id for v in decoded.vehicles] == [v.id for v in sent.vehicles]
     assert [v.route_s for v in decoded.vehicles] == [v.route_s for v in sent.vehicles]
     assert [v.crashed for v in decoded.vehicles] == [v.crashed for v in sent.vehicles]
+
+
+def test_sigint_logs_to_rosout_and_exits_cleanly(bin_dir, ros_env, py_node):
+    from rcl_interfaces.msg import Log
+
+    node, executor = py_node
+    logs = []
+    # Transient local, like the rosout writers, so the echo's startup line arrives even if
+    # the writer matches this reader after writing it.
+    qos = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    sub = node.create_subscription(Log, "/rosout", logs.append, qos)
+
+    def logged(text):
+        return lambda: any(m.name == "v2x_msgs_echo" and text in m.msg for m in logs)
+
+    try:
+        second = Echo(bin_dir / "v2x-msgs-echo", ros_env, f"/v2x_echo_stop_{os.getpid()}")
+        # Its own startup line: the module's echo logs one too.
+        _spin_until(executor, logged(f"types under {second.prefix} on domain"), "the startup log")
+        assert second.stop() == 0
+        _spin_until(executor, logged("shutting down (Interrupt)"), "the shutdown log on /rosout")
+        assert "ERROR" not in second.stderr_text()
+    finally:
+        node.destroy_subscription(sub)

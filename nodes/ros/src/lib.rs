@@ -45,7 +45,7 @@ pub use context::{
 };
 pub use error::{RosError, RosResult};
 pub use logging::init_stderr_logging;
-pub use node::{Logger, TypedPublisher, TypedSubscription, V2xNode};
+pub use node::{Logger, TypedPublisher, TypedSubscription, V2xNode, SHUTDOWN_LINGER};
 pub use shutdown::{Shutdown, ShutdownReason};
 pub use topics::Topic;
 

@@ -3,6 +3,7 @@
 use std::fmt;
 use std::panic::Location;
 use std::sync::Arc;
+use std::time::Duration;
 
 use futures::stream::{Stream, StreamExt};
 use ros2_client::ros2::LogLevel;
@@ -13,6 +14,11 @@ use v2x_msgs::RosMessage;
 use crate::context::context_from_env;
 use crate::error::{RosError, RosResult};
 use crate::topics::Topic;
+
+/// How long [`V2xNode::shutdown`] lets reliable writers deliver their last samples before
+/// the endpoints go. `ros2-client` does not expose RustDDS's `wait_for_acknowledgments`,
+/// and a writer dropped right after `publish` loses the sample.
+pub const SHUTDOWN_LINGER: Duration = Duration::from_millis(200);
 
 /// A node of the v2x graph: rosout logging on, parameter services off (parameters come
 /// from the command line), created on the `ROS_DOMAIN_ID` domain.
@@ -184,15 +190,28 @@ impl V2xNode {
         &mut self.node
     }
 
-    /// Stops the spinner, waits for it and drops the node, so that RustDDS tells its
-    /// peers the node's endpoints are gone. Drop publishers and subscriptions first.
-    pub async fn shutdown(mut self) {
-        self.node.stop_spinner();
-        if let Some(handle) = self.spinner.take() {
+    /// Waits [`SHUTDOWN_LINGER`] for reliable samples still in flight (the last commands,
+    /// the "shutting down" log line), drops the node (which stops its spinner: RustDDS
+    /// then tells its peers that the node's endpoints are gone), waits for the spinner to
+    /// end, then drops the context. Drop the node's publishers, subscriptions and
+    /// [`Logger`] clones first.
+    pub async fn shutdown(self) {
+        let Self {
+            node,
+            context,
+            logger,
+            spinner,
+        } = self;
+        tokio::time::sleep(SHUTDOWN_LINGER).await;
+        drop(node);
+        if let Some(handle) = spinner {
             if let Err(e) = handle.await {
-                self.logger.error(format_args!("spinner task failed: {e}"));
+                logger.error(format_args!("spinner task failed: {e}"));
             }
         }
+        // The logger holds the rosout writer, which must go while the participant lives.
+        drop(logger);
+        drop(context);
     }
 }
 

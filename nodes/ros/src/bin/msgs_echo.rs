@@ -15,9 +15,15 @@ use std::process::ExitCode;
 use serde_json::json;
 use tokio::task::JoinSet;
 use v2x_msgs::{to_cdr, MessageVisitor, RosMessage};
+use v2x_ros::ros2_client::qos::Durability;
+use v2x_ros::ros2_client::QosProfile;
 use v2x_ros::{
     topics::STREAM_QOS, RosError, Shutdown, Topic, TypedPublisher, TypedSubscription, V2xNode,
 };
+
+/// Reliable, keep last 10, transient local both ways: a sample written before the other
+/// end has matched (discovery is not symmetric in time) still arrives.
+const ECHO_QOS: QosProfile = STREAM_QOS.durability(Durability::TransientLocal);
 
 fn emit(value: serde_json::Value) {
     let mut out = std::io::stdout().lock();
@@ -54,10 +60,10 @@ impl MessageVisitor for Echoes<'_> {
         let base = format!("{}/{}/{}", self.prefix, M::PACKAGE, M::NAME);
         let sub = self
             .node
-            .subscription(&Topic::<M>::with_name(format!("{base}/in"), STREAM_QOS));
+            .subscription(&Topic::<M>::with_name(format!("{base}/in"), ECHO_QOS));
         let publ = self
             .node
-            .publisher(&Topic::<M>::with_name(format!("{base}/out"), STREAM_QOS));
+            .publisher(&Topic::<M>::with_name(format!("{base}/out"), ECHO_QOS));
         match (sub, publ) {
             (Ok(sub), Ok(publ)) => {
                 self.tasks
@@ -111,6 +117,11 @@ async fn run(prefix: &str) -> Result<(), RosError> {
         return Err(e);
     }
     node.start_spinner()?;
+    node.logger().info(format_args!(
+        "echoing {} types under {prefix} on domain {}",
+        v2x_msgs::ALL_TYPE_NAMES.len(),
+        node.domain_id()
+    ));
     emit(
         json!({"event": "ready", "domain_id": node.domain_id(), "types": v2x_msgs::ALL_TYPE_NAMES}),
     );
