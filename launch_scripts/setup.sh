@@ -176,11 +176,18 @@ build_rust() {
   (cd "$ROOT" && cargo build --release --workspace -j "${CARGO_BUILD_JOBS:-2}")
 }
 
+# Runs step $1 and reports how long it took.
+timed() {
+  local t=$SECONDS
+  "$@"
+  log "$1: $((SECONDS - t)) s"
+}
+
 start=$SECONDS
-setup_venv
-fix_cmake_exports
-build_msgs
+timed setup_venv
+timed fix_cmake_exports
+timed build_msgs
 if [[ $build_cargo -eq 1 ]]; then
-  build_rust
+  timed build_rust
 fi
 log "done in $((SECONDS - start)) s; use it with: source launch_scripts/env.sh"
