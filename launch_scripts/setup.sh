@@ -94,7 +94,7 @@ setup_venv() {
     "$python" -m venv "$VENV"
   fi
   local stamp="$VENV/.v2x-requirements.sha256" want
-  want="$(hash_files "$REQUIREMENTS")"
+  want="$(hash_files "$REQUIREMENTS" "$ROOT/bridge_py/pyproject.toml")"
   if stamp_matches "$stamp" "$want"; then
     log "python packages up to date"
     return
@@ -106,6 +106,8 @@ setup_venv() {
   PIP_DISABLE_PIP_VERSION_CHECK=1 PIP_NO_INPUT=1 \
     "$VENV/bin/python" -m pip install --progress-bar off -q -r "$REQUIREMENTS"
   "$VENV/bin/python" -m pip check > /dev/null || die "pip check failed: $("$VENV/bin/python" -m pip check)"
+  # The project's own bridge package (editable: the sources stay in bridge_py/).
+  "$VENV/bin/python" -m pip install --progress-bar off -q --no-deps --no-build-isolation -e "$ROOT/bridge_py"
   printf '%s\n' "$want" > "$stamp"
 }
 

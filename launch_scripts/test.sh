@@ -29,8 +29,9 @@ cd "$ROOT"
 jobs="${CARGO_BUILD_JOBS:-2}"
 
 if [[ $run_rust -eq 1 ]]; then
-  echo "[test] cargo test --workspace"
-  cargo test --workspace -j "$jobs"
+  # Release: shares every artifact with setup.sh's release build (one build, not two).
+  echo "[test] cargo test --release --workspace"
+  cargo test --release --workspace -j "$jobs"
 fi
 
 if [[ $run_python -eq 1 ]]; then

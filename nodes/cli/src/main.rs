@@ -2,6 +2,7 @@
 //!
 //! Every failure prints one line on stderr and exits with status 2.
 
+mod experiment;
 mod io;
 mod negotiate;
 mod pipeline;
@@ -27,6 +28,8 @@ enum Command {
     Group(pipeline::GroupArgs),
     /// Conflicts, pass-order negotiation (ivd, ign, iign) and plans of a scene.
     Negotiate(negotiate::NegotiateArgs),
+    /// The paper's evaluation over the node graph: episodes, summary, figures.
+    Experiment(experiment::ExperimentArgs),
     /// Recorded bags: info, negotiation records as JSON lines, recovery.
     Bag(v2x_recorder::cli::BagArgs),
 }
@@ -47,6 +50,7 @@ fn main() -> ExitCode {
         Command::Mam(args) => pipeline::mam(args),
         Command::Group(args) => pipeline::group(args),
         Command::Negotiate(args) => negotiate::run(args),
+        Command::Experiment(args) => experiment::run(args),
         Command::Bag(args) => args.run(&mut std::io::stdout().lock()).map_err(anyhow::Error::from),
     };
     match result {

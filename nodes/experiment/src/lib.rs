@@ -4,8 +4,12 @@
 
 pub mod evaluate;
 pub mod figures;
+pub mod graph;
 pub mod grid;
+pub mod observer;
 pub mod record;
+pub mod report;
+pub mod runner;
 pub mod summary;
 pub mod supervisor;
 

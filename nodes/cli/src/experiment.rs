@@ -1,0 +1,137 @@
+//! `v2x experiment`: the paper's evaluation through the real node graph.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::Context;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use v2x_core::kinematics::Limits;
+use v2x_experiment::graph::{EpisodeSpec, GraphConfig};
+use v2x_experiment::report::{append_jsonl, write_report};
+use v2x_experiment::runner::{run_all, RunOptions};
+use v2x_experiment::Grid;
+
+#[derive(Args, Debug)]
+pub struct ExperimentArgs {
+    /// Methods: ivd, ign, iign, fcfs, idm, optimal.
+    #[arg(long, default_value = "ivd,ign,iign")]
+    pub methods: String,
+    /// Vehicle counts, e.g. 2,4,8.
+    #[arg(long, default_value = "2,4,8")]
+    pub vehicles: String,
+    /// Seeds, e.g. 0-9.
+    #[arg(long, default_value = "0-9")]
+    pub seeds: String,
+    /// Reasoner of the negotiating nodes.
+    #[arg(long, default_value = "rule")]
+    pub reasoner: String,
+    /// Output directory.
+    #[arg(long, default_value = "runs/experiment")]
+    pub out: PathBuf,
+    /// Safety time gap between conflicting vehicles (s); default: the planner's.
+    #[arg(long)]
+    pub dt_safe: Option<f64>,
+    /// Parallel episodes, each on its own ROS domain.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// First ROS domain id; job j uses domain_base + j.
+    #[arg(long, default_value_t = 100)]
+    pub domain_base: u16,
+    /// Wall-clock limit of one episode (s).
+    #[arg(long, default_value_t = 180.0)]
+    pub episode_timeout: f64,
+    /// Record every episode to a rosbag2 MCAP bag in its directory.
+    #[arg(long)]
+    pub record: bool,
+    /// Render these episodes to GIF: `method:vehicles:seed`, comma separated.
+    #[arg(long, default_value = "")]
+    pub gif: String,
+    /// Directory of the node executables (default: beside this `v2x`).
+    #[arg(long)]
+    pub bin_dir: Option<PathBuf>,
+    /// The bridge command.
+    #[arg(long, default_value = "v2x-bridge")]
+    pub bridge: PathBuf,
+    /// Extra argument for every Rust node (repeatable).
+    #[arg(long = "node-arg", allow_hyphen_values = true)]
+    pub node_args: Vec<String>,
+    /// Extra argument for the bridge (repeatable).
+    #[arg(long = "bridge-arg", allow_hyphen_values = true)]
+    pub bridge_args: Vec<String>,
+}
+
+fn parse_gif(spec: &str) -> anyhow::Result<Vec<EpisodeSpec>> {
+    spec.split(',')
+        .filter(|s| !s.trim().is_empty())
+        .map(|s| {
+            let parts: Vec<&str> = s.trim().split(':').collect();
+            let [m, n, seed] = parts[..] else { anyhow::bail!("--gif wants method:vehicles:seed, got {s:?}") };
+            Ok(EpisodeSpec { method: m.parse()?, vehicles: n.parse().context("--gif vehicles")?, seed: seed.parse().context("--gif seed")? })
+        })
+        .collect()
+}
+
+pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
+    let grid = Grid::parse(&args.methods, &args.vehicles, &args.seeds)?;
+    if let Some(dt) = args.dt_safe {
+        anyhow::ensure!(dt.is_finite() && dt > 0.0, "--dt-safe must be a positive number of seconds");
+    }
+    anyhow::ensure!(args.episode_timeout.is_finite() && args.episode_timeout > 0.0, "--episode-timeout must be positive");
+    let bin_dir = match &args.bin_dir {
+        Some(d) => d.clone(),
+        None => std::env::current_exe()?.parent().context("v2x has no directory")?.to_path_buf(),
+    };
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let recorder = bin_dir.join("recorder");
+    let opts = RunOptions {
+        graph: GraphConfig {
+            bin_dir,
+            bridge: args.bridge.clone(),
+            reasoner: args.reasoner.clone(),
+            dt_safe: args.dt_safe,
+            node_args: args.node_args.clone(),
+            bridge_args: args.bridge_args.clone(),
+        },
+        out_dir: args.out.clone(),
+        episode_timeout: Duration::from_secs_f64(args.episode_timeout),
+        domain_base: args.domain_base,
+        jobs: args.jobs,
+        recorder: args.record.then_some(recorder),
+        gif: parse_gif(&args.gif)?,
+        limits: Limits::default(),
+    };
+    let episodes: Vec<EpisodeSpec> =
+        grid.episodes().into_iter().map(|(method, vehicles, seed)| EpisodeSpec { method, vehicles, seed }).collect();
+    let bar = ProgressBar::new(episodes.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} episodes, {msg}, {eta} left")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_message("0 failed");
+    let live = args.out.join("episodes.jsonl");
+    let mut live_file = std::fs::File::create(&live).with_context(|| format!("creating {}", live.display()))?;
+    let mut failed = 0;
+    let records = run_all(&opts, &episodes, |r| {
+        if let Some(reason) = &r.failure {
+            failed += 1;
+            bar.println(format!("failed: {} {} vehicles seed {}: {reason}", r.method, r.vehicles, r.seed));
+        }
+        if bar.is_hidden() {
+            eprintln!("[{}/{}] {} n={} seed={} collision={} wall={:.1}s", bar.position() + 1, episodes.len(), r.method, r.vehicles, r.seed, r.collision, r.wall_s);
+        }
+        if let Err(e) = append_jsonl(&mut live_file, r) {
+            bar.println(format!("warning: writing {}: {e}", live.display()));
+        }
+        bar.set_message(format!("{failed} failed"));
+        bar.inc(1);
+    });
+    bar.finish();
+    let files = write_report(&args.out, &grid.methods, &records).map_err(anyhow::Error::msg)?;
+    println!("{} episodes, {failed} failed. Report:", records.len());
+    for f in files {
+        println!("  {}", f.display());
+    }
+    Ok(())
+}

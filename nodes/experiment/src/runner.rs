@@ -1,0 +1,170 @@
+//! Running episodes through the real graph: one private ROS domain per parallel job,
+//! every process supervised, the negotiation traffic observed, the bridge's summary
+//! evaluated. A failed episode becomes a record with its reason, never a safe one.
+
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use v2x_core::kinematics::Limits;
+
+use crate::evaluate::evaluate;
+use crate::graph::{EpisodeSpec, GraphConfig, ProcessSpec};
+use crate::observer::{observe, Observation};
+use crate::record::EpisodeRecord;
+use crate::supervisor::Supervisor;
+
+/// How to run episodes.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    pub graph: GraphConfig,
+    /// Everything goes below this directory.
+    pub out_dir: PathBuf,
+    /// Wall-clock limit of one episode.
+    pub episode_timeout: Duration,
+    /// Job `j` runs on domain `domain_base + j`.
+    pub domain_base: u16,
+    /// Parallel episodes.
+    pub jobs: usize,
+    /// Record each episode to a rosbag2 MCAP bag with this recorder executable.
+    pub recorder: Option<PathBuf>,
+    /// Episodes rendered to GIF by the bridge.
+    pub gif: Vec<EpisodeSpec>,
+    /// Free flow for the delay metric.
+    pub limits: Limits,
+}
+
+/// The directory name of an episode: method, vehicle count and seed.
+pub fn episode_name(e: &EpisodeSpec) -> String {
+    format!("{}_n{}_s{}", e.method, e.vehicles, e.seed)
+}
+
+/// Runs one episode on `domain_id` and evaluates it.
+pub fn run_episode(opts: &RunOptions, episode: &EpisodeSpec, domain_id: u16) -> EpisodeRecord {
+    let started = Instant::now();
+    let dir = opts.out_dir.join("episodes").join(episode_name(episode));
+    let outcome = run_in(opts, episode, domain_id, &dir);
+    let wall_s = started.elapsed().as_secs_f64();
+    match outcome {
+        Ok(mut record) => {
+            record.wall_s = wall_s;
+            record
+        }
+        Err(reason) => EpisodeRecord::failed(episode.method.name(), episode.vehicles, episode.seed, reason, wall_s),
+    }
+}
+
+fn run_in(opts: &RunOptions, episode: &EpisodeSpec, domain_id: u16, dir: &Path) -> Result<EpisodeRecord, String> {
+    let logs = dir.join("logs");
+    std::fs::create_dir_all(&logs).map_err(|e| format!("creating {}: {e}", logs.display()))?;
+    let summary_path = dir.join("episode.json");
+    let _ = std::fs::remove_file(&summary_path); // a stale summary must not pass for this run
+    let mut processes = opts.graph.processes(episode, domain_id, &summary_path);
+    if opts.gif.contains(episode) {
+        if let Some(bridge) = processes.last_mut() {
+            bridge.args.extend(["--gif".to_owned(), dir.join("episode.gif").display().to_string()]);
+        }
+    }
+    if let Some(recorder) = &opts.recorder {
+        let bag = dir.join(format!("bag_{}", episode_name(episode)));
+        let _ = std::fs::remove_dir_all(&bag); // the recorder refuses to overwrite
+        let spec = ProcessSpec { name: "recorder".into(), program: recorder.clone(), args: vec!["--output".into(), bag.display().to_string()] };
+        processes.insert(0, spec);
+    }
+
+    // The observer listens before anything else starts.
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let observer = std::thread::spawn(move || -> Result<Observation, String> {
+        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(|e| e.to_string())?;
+        rt.block_on(observe(domain_id, async {
+            let _ = stop_rx.await; // a dropped sender also means stop
+        }))
+        .map_err(|e| format!("observer: {e}"))
+    });
+
+    let env = vec![("ROS_DOMAIN_ID".to_owned(), domain_id.to_string())];
+    let mut supervisor = Supervisor::new();
+    let mut bridge = None;
+    for p in &processes {
+        let index = supervisor.spawn(&p.name, &p.program, &p.args, &env, &logs).map_err(|e| e.to_string())?;
+        if p.name == "bridge" {
+            bridge = Some(index);
+        }
+    }
+    let bridge = bridge.ok_or("no bridge in the graph")?;
+    let deadline = Instant::now() + opts.episode_timeout;
+    let ended = loop {
+        if let Some(status) = supervisor.process(bridge).try_wait().map_err(|e| e.to_string())? {
+            break Ok(status);
+        }
+        if let Some((name, status)) = supervisor.first_exited(bridge).map_err(|e| e.to_string())? {
+            break Err(format!("{name} exited early ({status}); see {}", logs.join(format!("{name}.log")).display()));
+        }
+        if Instant::now() > deadline {
+            break Err(format!("timed out after {:?}", opts.episode_timeout));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    std::thread::sleep(Duration::from_millis(300)); // the last records in flight
+    let _ = stop_tx.send(()); // the observer may already have failed; join tells
+    supervisor.stop_all();
+    let observation = observer.join().map_err(|_| "observer panicked".to_owned())?;
+    let status = ended?;
+
+    let text = std::fs::read_to_string(&summary_path)
+        .map_err(|e| format!("bridge ({status}) wrote no summary {}: {e}", summary_path.display()))?;
+    let metrics = evaluate(&text, &opts.limits).map_err(|e| e.to_string())?;
+    if !status.success() {
+        return Err(format!("bridge aborted the episode: {} ({status})", metrics.end_reason));
+    }
+    let observation = observation?;
+    let rounds = observation.rounds();
+    Ok(EpisodeRecord {
+        method: episode.method.name().to_owned(),
+        vehicles: episode.vehicles,
+        seed: episode.seed,
+        failure: None,
+        collision: metrics.collision,
+        crashed_vehicles: metrics.crashed,
+        cleared_vehicles: metrics.cleared,
+        min_pet: metrics.min_pet,
+        pets: metrics.pets,
+        mean_speed: metrics.mean_speed,
+        mean_delay: metrics.mean_delay,
+        fallbacks: rounds.iter().filter(|r| r.fallback).count() as u32,
+        reasoner_calls: observation.reasoner_calls(),
+        rounds,
+        sim_s: metrics.sim_s,
+        wall_s: 0.0,
+    })
+}
+
+/// Runs every episode on `opts.jobs` parallel workers; `on_done` sees each record as it
+/// completes. Returns the records in the order of `episodes`.
+pub fn run_all(opts: &RunOptions, episodes: &[EpisodeSpec], mut on_done: impl FnMut(&EpisodeRecord)) -> Vec<EpisodeRecord> {
+    let queue: Arc<Mutex<VecDeque<(usize, EpisodeSpec)>>> = Arc::new(Mutex::new(episodes.iter().copied().enumerate().collect()));
+    let (tx, rx) = mpsc::channel::<(usize, EpisodeRecord)>();
+    let jobs = opts.jobs.clamp(1, episodes.len().max(1));
+    let mut results: Vec<Option<EpisodeRecord>> = vec![None; episodes.len()];
+    std::thread::scope(|scope| {
+        for job in 0..jobs {
+            let (queue, tx) = (Arc::clone(&queue), tx.clone());
+            let domain = opts.domain_base + job as u16;
+            scope.spawn(move || loop {
+                let next = queue.lock().map(|mut q| q.pop_front()).unwrap_or(None);
+                let Some((index, episode)) = next else { break };
+                if tx.send((index, run_episode(opts, &episode, domain))).is_err() {
+                    break;
+                }
+            });
+        }
+        drop(tx);
+        for (index, record) in rx {
+            on_done(&record);
+            results[index] = Some(record);
+        }
+    });
+    results.into_iter().flatten().collect()
+}
