@@ -1,1 +1,95 @@
-fn main() {}
+//! Group division pipeline benchmarks (docs/BENCHMARKS.md, "Group division pipeline").
+//!
+//! Inputs are the committed files in `benches/data/`, written by
+//! `benches/python/make_scenes.py`:
+//! - `pipeline/{4,8,16,32}`: [`divide_groups`] with default options on each scene,
+//! - `stages_8/*`: each stage of the pipeline alone on the 8-vehicle scene,
+//! - `cumulative/dense_16`: Eq. 3 alone on a dense random 16x16 matrix.
+//!
+//! Run: `cargo bench -p v2x-core --bench pipeline`.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, SamplingMode};
+use nalgebra::DMatrix;
+use serde::Deserialize;
+use v2x_core::cumulative::cumulative_influence;
+use v2x_core::grouping::{cluster, divide_groups, GroupingOptions};
+use v2x_core::influence::direct_influence_matrix;
+use v2x_core::motif::motif_adjacency;
+use v2x_core::{Scene, VehicleState};
+
+const SCENES: [(usize, &str); 4] = [
+    (4, include_str!("data/scene_4.json")),
+    (8, include_str!("data/scene_8.json")),
+    (16, include_str!("data/scene_16.json")),
+    (32, include_str!("data/scene_32.json")),
+];
+const DENSE_16: &str = include_str!("data/dense_16.json");
+
+fn states(json: &str) -> Vec<VehicleState> {
+    let scene: Scene = serde_json::from_str(json).expect("committed scene parses");
+    scene.states().expect("committed scene is valid")
+}
+
+#[derive(Deserialize)]
+struct Adjacency {
+    adj: Vec<Vec<f64>>,
+}
+
+fn dense_16() -> DMatrix<f64> {
+    let rows = serde_json::from_str::<Adjacency>(DENSE_16).expect("committed matrix parses").adj;
+    let n = rows.len();
+    assert!(rows.iter().all(|r| r.len() == n), "dense_16.json is square");
+    DMatrix::from_fn(n, n, |i, j| rows[i][j])
+}
+
+fn pipeline(c: &mut Criterion) {
+    let options = GroupingOptions::default();
+    let mut group = c.benchmark_group("pipeline");
+    group.sampling_mode(SamplingMode::Flat);
+    for (n, json) in SCENES {
+        let states = states(json);
+        group.bench_with_input(BenchmarkId::from_parameter(n), &states, |b, states| {
+            b.iter(|| divide_groups(black_box(states), &options).expect("pipeline runs"))
+        });
+    }
+    group.finish();
+}
+
+fn stages_8(c: &mut Criterion) {
+    let options = GroupingOptions::default();
+    let states = states(SCENES[1].1);
+    let direct = direct_influence_matrix(&states, options.anisotropy).expect("valid scene");
+    let cumulative = cumulative_influence(&direct, &options.cumulative).expect("valid matrix").cumulative;
+    let mam = motif_adjacency(&cumulative, options.motif, options.motif_type, options.weighting)
+        .expect("valid matrix");
+
+    let mut group = c.benchmark_group("stages_8");
+    group.bench_function("direct_influence_matrix", |b| {
+        b.iter(|| direct_influence_matrix(black_box(&states), options.anisotropy))
+    });
+    group.bench_function("cumulative_influence", |b| {
+        b.iter(|| cumulative_influence(black_box(&direct), &options.cumulative))
+    });
+    group.bench_function("motif_adjacency", |b| {
+        b.iter(|| motif_adjacency(black_box(&cumulative), options.motif, options.motif_type, options.weighting))
+    });
+    group.bench_function("cluster", |b| b.iter(|| cluster(black_box(&mam), &options.cluster)));
+    group.finish();
+}
+
+fn cumulative_dense(c: &mut Criterion) {
+    let a = dense_16();
+    let options = GroupingOptions::default().cumulative;
+    let result = cumulative_influence(&a, &options).expect("valid matrix");
+    assert!(result.exact, "a dense 16-vehicle matrix is within the exact limit");
+    let mut group = c.benchmark_group("cumulative");
+    group.sampling_mode(SamplingMode::Flat).sample_size(10).measurement_time(Duration::from_secs(10));
+    group.bench_function("dense_16", |b| b.iter(|| cumulative_influence(black_box(&a), &options)));
+    group.finish();
+}
+
+criterion_group!(benches, pipeline, stages_8, cumulative_dense);
+criterion_main!(benches);
