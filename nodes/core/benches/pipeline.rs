@@ -6,7 +6,9 @@
 //! - `stages_8/*`: each stage of the pipeline alone on the 8-vehicle scene,
 //! - `cumulative/dense_16`: Eq. 3 alone on a dense random 16x16 matrix.
 //!
-//! Run: `cargo bench -p v2x-core --bench pipeline`.
+//! Run: `cargo bench -p v2x-core --bench pipeline` (about 12 minutes, most of it
+//! `pipeline/32`); without the 32-vehicle scene:
+//! `cargo bench -p v2x-core --bench pipeline -- '^(pipeline/(4|8|16)$|stages_8|cumulative)'`.
 
 use std::hint::black_box;
 use std::time::Duration;
@@ -51,6 +53,11 @@ fn pipeline(c: &mut Criterion) {
     group.sampling_mode(SamplingMode::Flat);
     for (n, json) in SCENES {
         let states = states(json);
+        // 16 vehicles take about 0.1 s a run, 32 about a minute (see docs/BENCHMARKS.md):
+        // criterion's minimum of 10 samples.
+        if n >= 16 {
+            group.sample_size(10).warm_up_time(Duration::from_millis(1));
+        }
         group.bench_with_input(BenchmarkId::from_parameter(n), &states, |b, states| {
             b.iter(|| divide_groups(black_box(states), &options).expect("pipeline runs"))
         });
