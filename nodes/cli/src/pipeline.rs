@@ -102,6 +102,7 @@ struct InfluenceOutput {
     cumulative: Vec<Vec<f64>>,
     exact: bool,
     error_bound: f64,
+    path_len_bound: Option<usize>,
 }
 
 pub fn influence(args: &InfluenceArgs) -> anyhow::Result<()> {
@@ -116,6 +117,7 @@ pub fn influence(args: &InfluenceArgs) -> anyhow::Result<()> {
         cumulative: rows(&c.cumulative),
         exact: c.exact,
         error_bound: c.error_bound,
+        path_len_bound: c.path_len_bound,
     })
 }
 

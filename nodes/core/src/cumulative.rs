@@ -20,15 +20,22 @@
 //! # Beyond the exact limit
 //!
 //! When a source reaches more vertices than the limit, its row is the sum over simple
-//! paths of at most [`CumulativeOptions::max_path_len`] edges, found by depth-first
-//! search. The result is then a lower bound; every simple path is a walk, so the missing
-//! part of `F[i][j]` is at most `sum_{l = L+1}^{n-1} (A'^l)[i][j]`, and the largest such
-//! value is reported as [`Cumulative::error_bound`].
+//! paths of at most `L` edges, found by depth-first search, where `L` is
+//! [`CumulativeOptions::max_path_len`] or less: the largest length whose estimated path
+//! count (mean out-degree to the power `L`) stays within [`PATH_BUDGET`] per source, so
+//! the work stays bounded (at 32 dense vehicles `L = 3`). The result is then a lower
+//! bound; every simple path is a walk, so the missing part of `F[i][j]` is at most
+//! `sum_{l = L+1}^{n-1} (A'^l)[i][j]`, and the largest such value is reported as
+//! [`Cumulative::error_bound`]. Once the spectral radius of `A'` exceeds 1 that bound
+//! grows quickly and says little; [`Cumulative::path_len_bound`] reports the `L` used.
 
 use nalgebra::DMatrix;
 
 use crate::error::CoreResult;
 use crate::motif::validate_adjacency;
+
+/// Paths a bounded row may enumerate (estimated), beyond the exact limit.
+pub const PATH_BUDGET: f64 = 2e5;
 
 /// Options of [`cumulative_influence`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -56,6 +63,8 @@ pub struct Cumulative {
     pub exact: bool,
     /// Upper bound on `F_exact - F` over all entries (0 when exact).
     pub error_bound: f64,
+    /// The path length bound of the inexact rows (`None` when exact).
+    pub path_len_bound: Option<usize>,
 }
 
 /// `A / max(A)`; an all-zero matrix stays zero.
@@ -75,18 +84,31 @@ pub fn cumulative_influence(a: &DMatrix<f64>, options: &CumulativeOptions) -> Co
     let normalized = normalize(a);
     let n = normalized.nrows();
     let mut cumulative = DMatrix::zeros(n, n);
-    let mut exact = true;
+    let mut path_len_bound = None;
     for source in 0..n {
         let reach = reachable_from(&normalized, source);
         if reach.len() <= options.exact_limit {
             subset_dp_row(&normalized, source, &reach, &mut cumulative);
         } else {
-            exact = false;
-            bounded_dfs_row(&normalized, source, options.max_path_len, &mut cumulative);
+            let len = *path_len_bound.get_or_insert_with(|| budgeted_len(&normalized, options.max_path_len));
+            bounded_dfs_row(&normalized, source, len, &mut cumulative);
         }
     }
-    let error_bound = if exact { 0.0 } else { walk_tail_bound(&normalized, options.max_path_len) };
-    Ok(Cumulative { normalized, cumulative, exact, error_bound })
+    let error_bound = path_len_bound.map_or(0.0, |len| walk_tail_bound(&normalized, len));
+    Ok(Cumulative { normalized, cumulative, exact: path_len_bound.is_none(), error_bound, path_len_bound })
+}
+
+/// The largest path length up to `max_len` whose estimated path count per source,
+/// (mean out-degree)^len, stays within [`PATH_BUDGET`]; at least 1.
+fn budgeted_len(w: &DMatrix<f64>, max_len: usize) -> usize {
+    let n = w.nrows().max(1);
+    let edges = w.iter().filter(|&&x| x > 0.0).count();
+    let degree = (edges as f64 / n as f64).max(1.0);
+    let mut len = 1;
+    while len < max_len && degree.powi(len as i32 + 1) <= PATH_BUDGET {
+        len += 1;
+    }
+    len
 }
 
 /// Vertices reachable from `source` over positive edges, excluding `source`, ascending.

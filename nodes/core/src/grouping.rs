@@ -46,7 +46,7 @@ pub struct ClusterOptions {
 
 impl Default for ClusterOptions {
     fn default() -> Self {
-        Self { max_groups: 8, seed: 0, restarts: 8, min_silhouette: 0.0 }
+        Self { max_groups: 8, seed: 0, restarts: 4, min_silhouette: 0.0 }
     }
 }
 
@@ -245,22 +245,33 @@ fn kmeans_pp(points: &DMatrix<f64>, k: usize, restarts: usize, rng: &mut SplitMi
         for iteration in 0..100 {
             let mut changed = false;
             for (i, label) in labels.iter_mut().enumerate() {
-                let nearest = (0..k)
-                    .min_by(|&a, &b| dist2(points, i, &centers[a]).total_cmp(&dist2(points, i, &centers[b])))
-                    .expect("k >= 1");
-                changed |= *label != nearest;
-                *label = nearest;
+                let mut nearest = (0, f64::INFINITY);
+                for (c, center) in centers.iter().enumerate() {
+                    let d = dist2(points, i, center);
+                    if d < nearest.1 {
+                        nearest = (c, d);
+                    }
+                }
+                changed |= *label != nearest.0;
+                *label = nearest.0;
             }
             if !changed && iteration > 0 {
                 break;
             }
-            for (c, center) in centers.iter_mut().enumerate() {
-                let members: Vec<usize> = (0..n).filter(|&i| labels[i] == c).collect();
-                if members.is_empty() {
-                    continue; // keep an empty cluster's centre where it is
+            let mut sums = vec![0.0; k * dim];
+            let mut counts = vec![0usize; k];
+            for (i, &label) in labels.iter().enumerate() {
+                counts[label] += 1;
+                for d in 0..dim {
+                    sums[label * dim + d] += points[(i, d)];
                 }
-                for (d, value) in center.iter_mut().enumerate() {
-                    *value = members.iter().map(|&i| points[(i, d)]).sum::<f64>() / members.len() as f64;
+            }
+            for (c, center) in centers.iter_mut().enumerate() {
+                if counts[c] > 0 {
+                    // An empty cluster keeps its centre where it is.
+                    for (d, value) in center.iter_mut().enumerate() {
+                        *value = sums[c * dim + d] / counts[c] as f64;
+                    }
                 }
             }
         }
