@@ -864,8 +864,10 @@ mod tests {
         assert_eq!(g.conflicts.len(), 1);
         let c = g.conflicts[0];
         assert_eq!(c.kind, ConflictKind::Crossing);
-        // South entry goes up x = 2 (towards -y); west entry runs along y = 2... rotated.
-        assert!(c.s_a > 100.0 && c.s_a < 122.0 && c.s_b > 100.0 && c.s_b < 122.0);
+        // South entry goes north along x = 2, west entry east along y = -2: they cross at
+        // (2, -2), 9 m past the south stop line and 13 m past the west one.
+        assert!((c.s_a - 109.0).abs() < 1e-6 && (c.s_b - 113.0).abs() < 1e-6, "{c:?}");
+        assert!((c.point - Point::new(2.0, -2.0)).norm() < 1e-6);
         assert!(g.shared.is_empty());
     }
 
@@ -878,7 +880,7 @@ mod tests {
         let g = pair_geometry(&a, &b, &opts);
         let merges: Vec<_> = g.conflicts.iter().filter(|c| c.kind == ConflictKind::Merge).collect();
         assert_eq!(merges.len(), 1, "{g:?}");
-        assert!((merges[0].point - Point::new(11.0, 2.0)).norm() < 3.0, "{:?}", merges[0].point);
+        assert!((merges[0].point - Point::new(11.0, -2.0)).norm() < 3.0, "{:?}", merges[0].point);
         assert_eq!(g.shared.len(), 1);
     }
 

@@ -6,9 +6,12 @@
 //! highway-env's `intersection-v*` road exactly (see `shared/FACTS.md`): entries
 //! 0..3 = south, west, north, east; 4 m lanes; approach lane 100 m ending at the stop
 //! line 11 m from the centre; right turns radius 9, left turns radius 13; exit lanes
-//! 100 m. Coordinates are highway-env's own (its y axis points down on screen).
+//! 100 m. Coordinates are the bridge's REP-103 `map` frame (`bridge_py/README.md`):
+//! origin at the centre, x east, y north, headings counter-clockwise from +x, traffic
+//! on the right. highway-env's own y axis points down the screen; the bridge negates
+//! it, and so the south approach runs north along `x = +2` from `(2, -111)`.
 
-use std::f64::consts::FRAC_PI_2;
+use std::f64::consts::{FRAC_PI_2, PI};
 use std::fmt;
 use std::str::FromStr;
 
@@ -158,6 +161,11 @@ pub enum Turn {
     Right,
 }
 
+impl Turn {
+    /// All three turns, in the bridge's order.
+    pub const ALL: [Turn; 3] = [Turn::Left, Turn::Straight, Turn::Right];
+}
+
 impl FromStr for Turn {
     type Err = CoreError;
     fn from_str(s: &str) -> CoreResult<Self> {
@@ -188,6 +196,8 @@ impl Entry {
     /// All four entries.
     pub const ALL: [Entry; 4] = [Entry(0), Entry(1), Entry(2), Entry(3)];
     const NAMES: [&'static str; 4] = ["south", "west", "north", "east"];
+    /// The letters of the route ids ([`route_id`]).
+    const LETTERS: [&'static str; 4] = ["s", "w", "n", "e"];
 
     /// Entry `k` (0..3).
     pub fn new(k: u8) -> CoreResult<Self> {
@@ -283,11 +293,15 @@ impl Default for Intersection {
 pub const MAX_ROUTE_OFFSET: f64 = 3.0;
 
 impl Intersection {
+    /// Rotation taking the south approach (entry 0) onto entry `entry`: clockwise by
+    /// 90 deg per step, since the entries follow south, west, north, east.
     fn rotation(entry: Entry) -> Matrix2<f64> {
-        let a = FRAC_PI_2 * f64::from(entry.0);
+        let a = -FRAC_PI_2 * f64::from(entry.0);
         Matrix2::new(a.cos(), -a.sin(), a.sin(), a.cos())
     }
 
+    /// Points on the circle around `center` from angle `from` to `to` (rad), at most
+    /// `arc_step` apart.
     fn arc(&self, center: Point, radius: f64, from: f64, to: f64) -> Vec<Point> {
         let n = ((radius * (to - from).abs()) / self.arc_step).ceil().max(1.0) as usize;
         (0..=n)
@@ -308,32 +322,57 @@ impl Intersection {
     }
 
     /// The full route from the start of entry `entry`'s approach lane through `turn` to
-    /// the end of the exit lane. Stop line at `s = access_length`.
+    /// the end of the exit lane, in the map frame. Stop line at `s = access_length`.
+    ///
+    /// Built for the south entry (northbound at `x = lane_width / 2`) and rotated onto
+    /// the others: approach `(hw, -(od + al))` to the stop line `(hw, -od)`; right turn
+    /// around `(od, -od)`, left turn around `(hw - left_radius, hw - left_radius)`; exit lanes end
+    /// `od + al` from the centre (`hw` half the lane width, `od` the outer distance).
     pub fn route(&self, entry: Entry, turn: Turn) -> Route {
-        let r = Self::rotation(entry);
         let (hw, od, al) = (self.lane_width / 2.0, self.outer_distance, self.access_length);
-        let mut pts = vec![r * Point::new(hw, al + od), r * Point::new(hw, od)];
-        let (through, exit_rot): (Vec<Point>, Matrix2<f64>) = match turn {
-            Turn::Right => {
-                let base = FRAC_PI_2 * f64::from(entry.0);
-                let c = r * Point::new(od, od);
-                (self.arc(c, self.right_radius, base + 2.0 * FRAC_PI_2, base + 3.0 * FRAC_PI_2), r)
-            }
+        let mut south = vec![Point::new(hw, -(al + od)), Point::new(hw, -od)];
+        let (through, exit_end) = match turn {
+            // Clockwise from the west point of the circle to its north point.
+            Turn::Right => (self.arc(Point::new(od, -od), self.right_radius, PI, FRAC_PI_2), Point::new(al + od, -hw)),
+            // Counter-clockwise from the east point of the circle to its north point.
             Turn::Left => {
-                let base = FRAC_PI_2 * f64::from(entry.0);
-                let c = r * Point::new(-self.left_radius + hw, self.left_radius - hw);
-                (self.arc(c, self.left_radius, base, base - FRAC_PI_2), Self::rotation(Entry((entry.0 + 2) % 4)))
+                let c = Point::new(hw - self.left_radius, hw - self.left_radius);
+                (self.arc(c, self.left_radius, 0.0, FRAC_PI_2), Point::new(-(al + od), hw))
             }
-            Turn::Straight => (vec![r * Point::new(hw, -od)], Self::rotation(Entry((entry.0 + 3) % 4))),
+            Turn::Straight => (vec![Point::new(hw, od)], Point::new(hw, al + od)),
         };
-        let through_end = *through.last().expect("a turn has points");
-        pts.extend(through);
-        pts.push(exit_rot * Point::new(al + od, hw));
-        let path = Polyline::new(pts).expect("built-in geometry is valid");
+        let r = Self::rotation(entry);
+        let through_end = r * *through.last().expect("a turn has points");
+        south.extend(through);
+        south.push(exit_end);
+        let path = Polyline::new(south.into_iter().map(|p| r * p).collect()).expect("built-in geometry is valid");
         // The polygonal arc is a little shorter than the true one: take its own length.
         let box_exit = path.project(&through_end).s;
         Route { path, box_entry: Some(al), box_exit: Some(box_exit) }
     }
+
+    /// All 12 routes with their ids, in the bridge's order: entries 0..3, each with
+    /// left, straight, right.
+    pub fn routes(&self) -> Vec<(String, Route)> {
+        Entry::ALL
+            .iter()
+            .flat_map(|&e| Turn::ALL.iter().map(move |&t| (route_id(e, t), self.route(e, t))))
+            .collect()
+    }
+}
+
+/// The bridge's route id: entry letter and turn, e.g. `"s:left"`, `"e:right"`.
+pub fn route_id(entry: Entry, turn: Turn) -> String {
+    format!("{}:{turn}", Entry::LETTERS[entry.0 as usize])
+}
+
+/// Parses a route id of [`route_id`]'s form.
+pub fn parse_route_id(id: &str) -> CoreResult<(Entry, Turn)> {
+    let bad = || CoreError::Invalid(format!("route id {id:?} is not <s|w|n|e>:<left|straight|right>"));
+    let (e, t) = id.split_once(':').ok_or_else(bad)?;
+    let k = Entry::LETTERS.iter().position(|l| *l == e).ok_or_else(bad)?;
+    let turn = t.parse().map_err(|_| bad())?;
+    Ok((Entry(k as u8), turn))
 }
 
 /// The route of a scene vehicle: its `"path": [[x, y], ...]` polyline, or its `"entry"`
@@ -394,26 +433,32 @@ mod tests {
     }
 
     #[test]
-    fn builtin_routes_match_highway_env() {
+    fn builtin_routes_are_in_the_map_frame() {
+        // tests/highway_routes.rs compares all 12 routes with the bridge point by point;
+        // these are the landmarks of the frame: x east, y north, traffic on the right.
         let m = Intersection::default();
         let south_right = m.route(Entry(0), Turn::Right);
         let pts = south_right.path.points();
-        assert!(close(pts[0], Point::new(2.0, 111.0)));
-        assert!(close(south_right.path.point_at(100.0), Point::new(2.0, 11.0)));
-        // Right from south ends on exit lane o3 (east), at (11, 2) then out to (111, 2).
-        assert!(close(south_right.path.point_at(south_right.box_exit.unwrap()), Point::new(11.0, 2.0)));
+        assert!(close(pts[0], Point::new(2.0, -111.0)));
+        assert!((south_right.path.heading_at(0.0) - FRAC_PI_2).abs() < 1e-9, "northbound");
+        assert!(close(south_right.path.point_at(100.0), Point::new(2.0, -11.0)));
+        // Right from south ends on exit lane o3 (east), at (11, -2) then out to (111, -2).
+        assert!(close(south_right.path.point_at(south_right.box_exit.unwrap()), Point::new(11.0, -2.0)));
         assert!((south_right.box_exit.unwrap() - 100.0 - 9.0 * FRAC_PI_2).abs() < 0.01);
-        assert!(close(*pts.last().unwrap(), Point::new(111.0, 2.0)));
+        assert!(close(*pts.last().unwrap(), Point::new(111.0, -2.0)));
         let left = m.route(Entry(0), Turn::Left);
-        assert!(close(left.path.point_at(left.box_exit.unwrap()), Point::new(-11.0, -2.0)));
-        assert!(close(*left.path.points().last().unwrap(), Point::new(-111.0, -2.0)));
+        assert!(close(left.path.point_at(left.box_exit.unwrap()), Point::new(-11.0, 2.0)));
+        assert!(close(*left.path.points().last().unwrap(), Point::new(-111.0, 2.0)));
         let straight = m.route(Entry(0), Turn::Straight);
-        assert!(close(*straight.path.points().last().unwrap(), Point::new(2.0, -111.0)));
+        assert!(close(*straight.path.points().last().unwrap(), Point::new(2.0, 111.0)));
         assert!((straight.path.length() - 222.0).abs() < 1e-9);
-        // Entry 3 (east) starts at (111, -2), heading -x.
+        // Entry 1 (west) runs east along y = -2; entry 3 (east) west along y = +2.
+        let west = m.route(Entry(1), Turn::Straight);
+        assert!(close(west.path.points()[0], Point::new(-111.0, -2.0)));
+        assert!(west.path.heading_at(0.0).abs() < 1e-9, "eastbound");
         let east = m.route(Entry(3), Turn::Straight);
-        assert!(close(east.path.points()[0], Point::new(111.0, -2.0)));
-        assert!(close(*east.path.points().last().unwrap(), Point::new(-111.0, -2.0)));
+        assert!(close(east.path.points()[0], Point::new(111.0, 2.0)));
+        assert!(close(*east.path.points().last().unwrap(), Point::new(-111.0, 2.0)));
         // The arc polylines are within a few mm of the true arc length.
         assert!((left.path.length() - (200.0 + 13.0 * FRAC_PI_2)).abs() < 0.01);
         assert_eq!(Entry(0).exit(Turn::Right), 3);
@@ -421,19 +466,38 @@ mod tests {
     }
 
     #[test]
+    fn route_ids() {
+        let routes = Intersection::default().routes();
+        assert_eq!(routes.len(), 12);
+        assert_eq!(routes[0].0, "s:left");
+        assert_eq!(routes[11].0, "e:right");
+        for (id, _) in &routes {
+            let (e, t) = parse_route_id(id).unwrap();
+            assert_eq!(&route_id(e, t), id);
+        }
+        for bad in ["", "s", "s:", "x:left", "s:back", "south:left", "s:left:0"] {
+            assert!(parse_route_id(bad).is_err(), "{bad:?}");
+        }
+    }
+
+    #[test]
     fn scene_vehicle_routes() {
         let m = Intersection::default();
         let v: SceneVehicle = serde_json::from_str(
-            r#"{"id":"a","x":2,"y":60,"vx":0,"vy":-8,"entry":"south","turn":"left"}"#,
+            r#"{"id":"a","x":2,"y":-60,"vx":0,"vy":8,"entry":"south","turn":"left"}"#,
         )
         .unwrap();
         let r = scene_route(&v, &m).unwrap().unwrap();
         assert_eq!(r.box_entry, Some(100.0));
         let far: SceneVehicle =
-            serde_json::from_str(r#"{"id":"a","x":30,"y":60,"vx":0,"vy":-8,"entry":0,"turn":"left"}"#).unwrap();
+            serde_json::from_str(r#"{"id":"a","x":30,"y":-60,"vx":0,"vy":8,"entry":0,"turn":"left"}"#).unwrap();
         assert!(scene_route(&far, &m).unwrap_err().to_string().contains("from its route"));
+        // The south approach is at y < 0: highway-env's raw y (down the screen) is not.
+        let raw: SceneVehicle =
+            serde_json::from_str(r#"{"id":"a","x":2,"y":60,"vx":0,"vy":-8,"entry":0,"turn":"left"}"#).unwrap();
+        assert!(scene_route(&raw, &m).is_err());
         let bad: SceneVehicle =
-            serde_json::from_str(r#"{"id":"a","x":2,"y":60,"vx":0,"vy":-8,"entry":7,"turn":"left"}"#).unwrap();
+            serde_json::from_str(r#"{"id":"a","x":2,"y":-60,"vx":0,"vy":8,"entry":7,"turn":"left"}"#).unwrap();
         assert!(scene_route(&bad, &m).is_err());
         let path: SceneVehicle =
             serde_json::from_str(r#"{"id":"a","x":0,"y":0,"vx":1,"vy":0,"path":[[0,0],[10,0]]}"#).unwrap();
