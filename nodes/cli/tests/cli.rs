@@ -87,11 +87,13 @@ fn bad_input_is_one_line_and_exit_2() {
 
 // ---- v2x negotiate ----
 
+/// In the map frame (x east, y north): a and c northbound on the south approach, b
+/// eastbound from the west, d southbound on its own path through the centre.
 const CROSSING: &str = r#"{"vehicles":[
- {"id":"a","x":2,"y":60,"vx":0,"vy":-8.4,"entry":"south","turn":"left"},
- {"id":"b","x":-55,"y":2,"vx":8.4,"vy":0,"entry":"west","turn":"straight"},
- {"id":"c","x":2,"y":75,"vx":0,"vy":-8.4,"entry":0,"turn":"straight"},
- {"id":"d","x":0,"y":-40,"vx":0,"vy":8,"path":[[0,-40],[0,40]]}]}"#;
+ {"id":"a","x":2,"y":-60,"vx":0,"vy":8.4,"entry":"south","turn":"left"},
+ {"id":"b","x":-55,"y":-2,"vx":8.4,"vy":0,"entry":"west","turn":"straight"},
+ {"id":"c","x":2,"y":-75,"vx":0,"vy":8.4,"entry":0,"turn":"straight"},
+ {"id":"d","x":0,"y":40,"vx":0,"vy":-8,"path":[[0,40],[0,-40]]}]}"#;
 
 #[test]
 fn negotiate_iign_has_the_documented_shape() {
@@ -135,11 +137,35 @@ fn negotiate_ivd_and_ign_have_no_global_order() {
 
 #[test]
 fn negotiate_rejects_bad_input_with_one_line() {
-    let no_route = r#"{"vehicles":[{"id":"a","x":2,"y":60,"vx":0,"vy":-8}]}"#;
+    let no_route = r#"{"vehicles":[{"id":"a","x":2,"y":-60,"vx":0,"vy":8}]}"#;
     fails_with(&["negotiate", "--mode", "iign", "--input", "-"], no_route, "neither");
-    let bad_turn = r#"{"vehicles":[{"id":"a","x":2,"y":60,"vx":0,"vy":-8,"entry":0,"turn":"back"}]}"#;
+    let bad_turn = r#"{"vehicles":[{"id":"a","x":2,"y":-60,"vx":0,"vy":8,"entry":0,"turn":"back"}]}"#;
     fails_with(&["negotiate", "--mode", "iign", "--input", "-"], bad_turn, "unknown turn");
     fails_with(&["negotiate", "--mode", "fast", "--input", "-"], CROSSING, "mode");
     fails_with(&["negotiate", "--mode", "iign", "--groups", "a,b", "--input", "-"], CROSSING, "in no group");
     fails_with(&["negotiate", "--mode", "iign", "--dt-safe=-1", "--input", "-"], CROSSING, "dt-safe");
+    // highway-env's raw frame (y down the screen) puts the south approach at y > 0.
+    let raw_frame = r#"{"vehicles":[{"id":"a","x":2,"y":60,"vx":0,"vy":-8,"entry":"south","turn":"left"}]}"#;
+    fails_with(&["negotiate", "--mode", "iign", "--input", "-"], raw_frame, "from its route");
+}
+
+#[test]
+fn negotiate_accepts_the_example_scene() {
+    let scene = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/scene_8.json")).unwrap();
+    let v = ok_json(&["negotiate", "--mode", "iign", "--input", "-"], &scene);
+    let mut ids: Vec<&str> = v["global"].as_array().unwrap().iter().map(|e| e["id"].as_str().unwrap()).collect();
+    ids.sort();
+    assert_eq!(ids, vec!["104", "352", "416", "544", "576", "608", "720", "768"]);
+    assert_eq!(v["plan"].as_array().unwrap().len(), 8);
+    // 352 follows 720 on the south approach, 608 follows 104 on the north one.
+    let lf: Vec<(&str, &str)> = v["leader_follower"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p["leader"].as_str().unwrap(), p["follower"].as_str().unwrap()))
+        .collect();
+    for pair in [("720", "352"), ("104", "608"), ("576", "416"), ("768", "544")] {
+        assert!(lf.contains(&pair), "{pair:?} not in {lf:?}");
+    }
+    assert!(!v["conflicts"].as_array().unwrap().is_empty());
 }
