@@ -121,8 +121,11 @@ proptest! {
         let seq: HashMap<&str, usize> = p.sequence.iter().enumerate().map(|(i, id)| (id.as_str(), i)).collect();
         for c in &sit.conflicts {
             let (Some((ea, _)), Some((eb, _))) = (c.zone_of(&c.a), c.zone_of(&c.b)) else { unreachable!() };
-            // Pairs already sharing the zone at the start cannot be separated any more.
-            if ea < 0.0 && eb < 0.0 {
+            // Pairs already sharing the zone at the start cannot be separated any more, nor
+            // pairs of which neither can stop before the zone at full braking.
+            let speed = |id: &str| sit.vehicles.iter().find(|v| v.id == id).map_or(0.0, |v| v.speed);
+            let committed = |id: &str, enter: f64| enter < speed(id).powi(2) / (2.0 * opts.limits.brake_max);
+            if (ea < 0.0 && eb < 0.0) || (committed(&c.a, ea) && committed(&c.b, eb)) {
                 continue;
             }
             let (first, second) = if seq[c.a.as_str()] < seq[c.b.as_str()] { (&c.a, &c.b) } else { (&c.b, &c.a) };
