@@ -53,7 +53,7 @@ fn spawn(n: usize, seed: u64, map: &Intersection) -> Vec<Car> {
     let mut cars: Vec<(u8, Car)> = Vec::new();
     while cars.len() < n {
         let entry = rng.below(4) as u8;
-        let turn = [Turn::Left, Turn::Straight, Turn::Right][rng.below(3) as usize];
+        let turn = Turn::ALL[rng.below(3) as usize];
         let d0 = rng.uniform(40.0, 80.0);
         let s = map.access_length - d0;
         if cars.iter().any(|(e, c)| *e == entry && (c.s - s).abs() < 12.0) {
