@@ -155,38 +155,130 @@ fn pick(plan: &crate::planner::Plan, ids: &[String]) -> Vec<VehiclePlan> {
     ids.iter().filter_map(|id| plan.vehicle(id).cloned()).collect()
 }
 
-async fn ivd(reasoner: &dyn Reasoner, situation: &Situation, opts: &DecisionOptions) -> CoreResult<Decision> {
-    let mut beliefs = Vec::new();
-    let mut plans = Vec::new();
+/// `lead` followed by the entries of `order` that are not in `lead`.
+fn after_lead(lead: &[String], order: &[String]) -> Vec<String> {
+    let mut seq = lead.to_vec();
+    seq.extend(order.iter().filter(|id| !lead.contains(id)).cloned());
+    seq
+}
+
+/// The plans of the `lead` vehicles, planned alone (in that order) over the situation.
+fn lead_plans(lead: &[String], situation: &Situation, opts: &PlannerOptions) -> CoreResult<Vec<VehiclePlan>> {
+    if lead.is_empty() {
+        return Ok(Vec::new());
+    }
+    Ok(pick(&plan(lead, situation, opts)?, lead))
+}
+
+/// One vehicle's IVD belief: the vehicles of `situation` within `opts.detect_range` of
+/// it (itself included), its own viewpoint on their conflicting pairs (decisions that
+/// contradict a physical precedence or close a cycle are dropped; a failed viewpoint
+/// leaves first-come-first-served), and their topological order, ties by free-flow
+/// arrival. Returns the belief and the reasoner calls made (0 without conflicting pairs,
+/// else 1).
+pub async fn ivd_belief(
+    reasoner: &dyn Reasoner,
+    vehicle: &str,
+    situation: &Situation,
+    opts: &DecisionOptions,
+) -> CoreResult<(IvdBelief, u32)> {
+    let me = situation.vehicle(vehicle).ok_or_else(|| CoreError::UnknownId(vehicle.to_string()))?;
+    let visible: Vec<String> = situation
+        .vehicles
+        .iter()
+        .filter(|v| (v.position[0] - me.position[0]).hypot(v.position[1] - me.position[1]) <= opts.detect_range)
+        .map(|v| v.id.clone())
+        .collect();
+    let sub = situation.restrict(&visible);
+    let req = viewpoint_request(&me.id, &visible, &sub, &opts.negotiation)?;
+    let mut edges: Vec<(String, String)> = req.required.iter().map(|p| (p.first.clone(), p.second.clone())).collect();
+    let mut dropped = 0;
     let mut calls = 0;
-    for me in &situation.vehicles {
-        let visible: Vec<String> = situation
-            .vehicles
-            .iter()
-            .filter(|v| (v.position[0] - me.position[0]).hypot(v.position[1] - me.position[1]) <= opts.detect_range)
-            .map(|v| v.id.clone())
-            .collect();
-        let sub = situation.restrict(&visible);
-        let req = viewpoint_request(&me.id, &visible, &sub, &opts.negotiation)?;
-        let mut edges: Vec<(String, String)> = req.required.iter().map(|p| (p.first.clone(), p.second.clone())).collect();
-        let mut dropped = 0;
-        if !req.pairs.is_empty() {
-            calls += 1;
-            // A failed viewpoint leaves the vehicle with first-come-first-served.
-            for d in reasoner.viewpoint(&req).await.map(|r| r.decisions).unwrap_or_default() {
-                edges.push((d.first, d.second));
-                if find_cycle(&edges).is_some() {
-                    edges.pop();
-                    dropped += 1;
-                }
+    if !req.pairs.is_empty() {
+        calls += 1;
+        for d in reasoner.viewpoint(&req).await.map(|r| r.decisions).unwrap_or_default() {
+            edges.push((d.first, d.second));
+            if find_cycle(&edges).is_some() {
+                edges.pop();
+                dropped += 1;
             }
         }
-        let order = ordered_topologically(&visible, &edges, |id| sub.vehicle(id).map_or(f64::INFINITY, |v| v.eta))
-            .ok_or_else(|| CoreError::Invalid(format!("vehicle {:?}: physical precedences form a cycle", me.id)))?;
-        let p = plan(&order, &sub, &opts.planner)?;
-        plans.extend(pick(&p, std::slice::from_ref(&me.id)));
-        beliefs.push(IvdBelief { vehicle: me.id.clone(), visible, order, dropped });
     }
+    let order = ordered_topologically(&visible, &edges, |id| sub.vehicle(id).map_or(f64::INFINITY, |v| v.eta))
+        .ok_or_else(|| CoreError::Invalid(format!("vehicle {:?}: physical precedences form a cycle", me.id)))?;
+    Ok((IvdBelief { vehicle: me.id.clone(), visible, order, dropped }, calls))
+}
+
+/// I&IGN planning: one plan of `lead` then the `global` order over the whole situation;
+/// the plans of `lead` and of every vehicle of `global`.
+///
+/// `lead` names vehicles planned before every order (a node passes those already past
+/// their conflict zones, which no longer negotiate; [`decide`] passes none). Entries of
+/// an order that are also in `lead` are planned as lead vehicles.
+pub fn plan_iign(
+    lead: &[String],
+    global: &[String],
+    situation: &Situation,
+    opts: &PlannerOptions,
+) -> CoreResult<Vec<VehiclePlan>> {
+    let seq = after_lead(lead, global);
+    Ok(pick(&plan(&seq, situation, opts)?, &seq))
+}
+
+/// IGN planning: one plan per group order (after `lead`, see [`plan_iign`]) over the
+/// whole situation, so that a leader in another group is still seen; each vehicle takes
+/// its own group's plan, the `lead` vehicles one of their own.
+pub fn plan_ign(
+    lead: &[String],
+    groups: &[Vec<String>],
+    situation: &Situation,
+    opts: &PlannerOptions,
+) -> CoreResult<Vec<VehiclePlan>> {
+    let mut plans = lead_plans(lead, situation, opts)?;
+    for order in groups {
+        let p = plan(&after_lead(lead, order), situation, opts)?;
+        plans.extend(pick(&p, order).into_iter().filter(|vp| !lead.contains(&vp.id)));
+    }
+    Ok(plans)
+}
+
+/// IVD planning of one vehicle: `belief.order` (after `lead`, see [`plan_iign`]) over
+/// the situation restricted to its visible vehicles and `lead`; that vehicle's plan.
+pub fn plan_ivd_vehicle(
+    lead: &[String],
+    belief: &IvdBelief,
+    situation: &Situation,
+    opts: &PlannerOptions,
+) -> CoreResult<VehiclePlan> {
+    let seq = after_lead(lead, &belief.order);
+    let sub = situation.restrict(&after_lead(lead, &belief.visible));
+    plan(&seq, &sub, opts)?.vehicle(&belief.vehicle).cloned().ok_or_else(|| CoreError::UnknownId(belief.vehicle.clone()))
+}
+
+/// IVD planning: the `lead` vehicles' plans, then each belief's vehicle planned from its
+/// own belief ([`plan_ivd_vehicle`]).
+pub fn plan_ivd(
+    lead: &[String],
+    beliefs: &[IvdBelief],
+    situation: &Situation,
+    opts: &PlannerOptions,
+) -> CoreResult<Vec<VehiclePlan>> {
+    let mut plans = lead_plans(lead, situation, opts)?;
+    for b in beliefs.iter().filter(|b| !lead.contains(&b.vehicle)) {
+        plans.push(plan_ivd_vehicle(lead, b, situation, opts)?);
+    }
+    Ok(plans)
+}
+
+async fn ivd(reasoner: &dyn Reasoner, situation: &Situation, opts: &DecisionOptions) -> CoreResult<Decision> {
+    let mut beliefs = Vec::with_capacity(situation.vehicles.len());
+    let mut calls = 0;
+    for me in &situation.vehicles {
+        let (belief, c) = ivd_belief(reasoner, &me.id, situation, opts).await?;
+        calls += c;
+        beliefs.push(belief);
+    }
+    let plans = plan_ivd(&[], &beliefs, situation, &opts.planner)?;
     Ok(Decision {
         mode: Mode::Ivd,
         groups: Vec::new(),
@@ -218,19 +310,14 @@ pub async fn decide(
         intra.push(negotiate_group(reasoner, g, members, situation, &opts.negotiation).await?);
     }
     let (global, plans) = if mode == Mode::Ign {
-        let mut plans = Vec::new();
-        for o in &intra {
-            // The whole situation, so that a leader in another group is still seen.
-            let p = plan(&o.order, situation, &opts.planner)?;
-            plans.extend(pick(&p, &o.order));
-        }
-        (None, plans)
+        let orders: Vec<Vec<String>> = intra.iter().map(|o| o.order.clone()).collect();
+        (None, plan_ign(&[], &orders, situation, &opts.planner)?)
     } else {
         let orders: Vec<GroupOrder> = intra.iter().map(|o| GroupOrder { group: o.group, order: o.order.clone() }).collect();
         let inter = negotiate_global(reasoner, &orders, situation, &opts.negotiation).await?;
         let ids: Vec<String> = inter.order.iter().map(|e| e.id.clone()).collect();
-        let p = plan(&ids, situation, &opts.planner)?;
-        (Some(inter), pick(&p, &ids))
+        let plans = plan_iign(&[], &ids, situation, &opts.planner)?;
+        (Some(inter), plans)
     };
     let stats = NegotiationStats::from_outcomes(&intra, global.as_ref());
     Ok(Decision {
@@ -286,6 +373,41 @@ mod tests {
         let order = |id: &str| d.beliefs.iter().find(|b| b.vehicle == id).unwrap().order.clone();
         assert_eq!(order("a")[0], "a");
         assert_eq!(order("c")[0], "c");
+    }
+
+    #[test]
+    fn per_mode_planning_is_what_decide_uses() {
+        let opts = DecisionOptions::default();
+        let r = RuleReasoner::default();
+        let ids = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<String>>();
+        let d = block_on(decide(Mode::Ivd, &r, &scene(), &[], &opts)).unwrap();
+        assert_eq!(plan_ivd(&[], &d.beliefs, &scene(), &opts.planner).unwrap(), d.plan);
+        let (belief, calls) = block_on(ivd_belief(&r, "b", &scene(), &opts)).unwrap();
+        assert_eq!((&belief, calls), (d.beliefs.iter().find(|b| b.vehicle == "b").unwrap(), 1));
+        assert!(matches!(block_on(ivd_belief(&r, "z", &scene(), &opts)), Err(CoreError::UnknownId(_))));
+        let groups = vec![ids(&["a", "b"]), ids(&["c"])];
+        let d = block_on(decide(Mode::Ign, &r, &scene(), &groups, &opts)).unwrap();
+        let orders: Vec<Vec<String>> = d.intra.iter().map(|o| o.order.clone()).collect();
+        assert_eq!(plan_ign(&[], &orders, &scene(), &opts.planner).unwrap(), d.plan);
+    }
+
+    #[test]
+    fn lead_vehicles_are_planned_first_and_once() {
+        let opts = PlannerOptions::default();
+        let ids = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<String>>();
+        let sit = scene();
+        let p = plan_iign(&ids(&["c"]), &ids(&["b", "a", "c"]), &sit, &opts).unwrap();
+        assert_eq!(p.iter().map(|v| v.id.as_str()).collect::<Vec<_>>(), vec!["c", "b", "a"]);
+        let p = plan_ign(&ids(&["c"]), &[ids(&["a", "b"]), ids(&["c"])], &sit, &opts).unwrap();
+        let mut got: Vec<&str> = p.iter().map(|v| v.id.as_str()).collect();
+        got.sort();
+        assert_eq!(got, vec!["a", "b", "c"]);
+        let belief = IvdBelief { vehicle: "a".into(), visible: ids(&["a", "b"]), order: ids(&["a", "b"]), dropped: 0 };
+        let p = plan_ivd(&ids(&["c"]), std::slice::from_ref(&belief), &sit, &opts).unwrap();
+        assert_eq!(p.iter().map(|v| v.id.as_str()).collect::<Vec<_>>(), vec!["c", "a"]);
+        // The lead vehicle is seen: a's plan over {a, b, c} equals the plan of c, a, b.
+        let alone = plan_ivd_vehicle(&ids(&["c"]), &belief, &sit, &opts).unwrap();
+        assert_eq!(alone, plan(&ids(&["c", "a", "b"]), &sit, &opts).unwrap().vehicle("a").unwrap().clone());
     }
 
     #[test]

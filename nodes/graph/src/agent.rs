@@ -1,0 +1,472 @@
+//! The vehicle agent's logic (one per vehicle, V2V).
+//!
+//! On each new division:
+//! * IGN / I&IGN: in a group of two or more with conflicting pairs, the agent forms
+//!   its viewpoint (core [`viewpoint_request`] + its reasoner) and publishes it. The
+//!   group's coordinator, its first member (ids sorted), collects the members'
+//!   viewpoints (a missing one abstains after `viewpoint_timeout`), runs the core's
+//!   [`conclude`] with its own reasoner, and publishes one record per round and the
+//!   group's order (`SOURCE_INTRA_GROUP`, decided by the coordinator). A lone vehicle
+//!   publishes its order `[me]` at once (0 rounds).
+//! * IVD: the agent forms its own belief ([`ivd_belief`]) over the active vehicles and
+//!   publishes it as its order (`SOURCE_INDIVIDUAL`, decided by itself).
+//! * FCFS / optimal: nothing (the RSU decides).
+//!
+//! Everything is computed from the states of the division's step, so that a run does
+//! not depend on when messages arrive.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use v2x_core::modes::{ivd_belief, DecisionOptions};
+use v2x_core::negotiation::{conclude, viewpoint_request, Reasoner, ReasonerError, ViewpointReply};
+use v2x_core::schedule::fcfs;
+use v2x_msgs::msg;
+
+use crate::convert::{
+    intra_records, order_msg, viewpoint_from_msg, viewpoint_msg, Division, Group, OrderSource,
+    ViewpointIn,
+};
+use crate::division::DivisionFeed;
+use crate::options::Mode;
+use crate::outputs::{take_map, take_states, Level, Outputs};
+use crate::reasoner::Transcribing;
+use crate::world::{Frame, World};
+
+/// Viewpoints kept for divisions this agent has not seen yet.
+const EARLY_VIEWPOINTS: usize = 256;
+
+/// Options of a vehicle agent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AgentOptions {
+    /// Decision mode.
+    pub mode: Mode,
+    /// Negotiation, planner and IVD options.
+    pub decision: DecisionOptions,
+    /// How long a coordinator waits for its members' viewpoints (wall time).
+    pub viewpoint_timeout: Duration,
+}
+
+impl Default for AgentOptions {
+    fn default() -> Self {
+        Self {
+            mode: Mode::Iign,
+            decision: DecisionOptions::default(),
+            viewpoint_timeout: Duration::from_secs(1),
+        }
+    }
+}
+
+#[derive(Debug)]
+struct Coordination {
+    division_id: u32,
+    group: Group,
+    frame: Arc<Frame>,
+    /// Whether viewpoints are expected (the group has conflicting pairs).
+    expects: bool,
+    viewpoints: BTreeMap<String, ViewpointReply>,
+    deadline: Instant,
+}
+
+impl Coordination {
+    fn complete(&self) -> bool {
+        !self.expects
+            || self
+                .group
+                .members
+                .iter()
+                .all(|m| self.viewpoints.contains_key(m))
+    }
+}
+
+/// One vehicle's agent.
+pub struct VehicleAgent {
+    id: String,
+    opts: AgentOptions,
+    reasoner: Arc<dyn Reasoner>,
+    world: World,
+    divisions: DivisionFeed,
+    coordinating: Option<Coordination>,
+    early: VecDeque<ViewpointIn>,
+}
+
+impl std::fmt::Debug for VehicleAgent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VehicleAgent")
+            .field("id", &self.id)
+            .field("mode", &self.opts.mode)
+            .field("reasoner", &self.reasoner.name())
+            .finish_non_exhaustive()
+    }
+}
+
+impl VehicleAgent {
+    /// The agent of vehicle `id`.
+    pub fn new(id: impl Into<String>, opts: AgentOptions, reasoner: Arc<dyn Reasoner>) -> Self {
+        Self {
+            id: id.into(),
+            opts,
+            reasoner,
+            world: World::default(),
+            divisions: DivisionFeed::default(),
+            coordinating: None,
+            early: VecDeque::new(),
+        }
+    }
+
+    /// The vehicle's id.
+    pub fn id(&self) -> &str {
+        &self.id
+    }
+
+    /// Takes the map.
+    pub async fn on_map(&mut self, m: &msg::IntersectionMap, now: Instant) -> Outputs {
+        let mut out = Outputs::default();
+        let frames = take_map(&mut self.world, m, &mut out);
+        if !frames.is_empty() {
+            self.after_frame(now, &mut out).await;
+        }
+        out
+    }
+
+    /// Takes the states of a step.
+    pub async fn on_states(&mut self, m: &msg::VehicleStateArray, now: Instant) -> Outputs {
+        let mut out = Outputs::default();
+        if take_states(&mut self.world, m, &mut out).is_some() {
+            self.after_frame(now, &mut out).await;
+        }
+        out
+    }
+
+    async fn after_frame(&mut self, now: Instant, out: &mut Outputs) {
+        if let Some((d, frame)) = self.divisions.on_frame(&self.world, out) {
+            self.start(d, frame, now, out).await;
+        }
+    }
+
+    /// Takes a division message.
+    pub async fn on_groups(&mut self, m: &msg::GroupAssignment, now: Instant) -> Outputs {
+        let mut out = Outputs::default();
+        if let Some((d, frame)) = self.divisions.offer(m, &self.world, &mut out) {
+            self.start(d, frame, now, &mut out).await;
+        }
+        out
+    }
+
+    /// Takes a viewpoint of some vehicle.
+    pub async fn on_viewpoint(&mut self, m: &msg::PassOrderViewpoint, now: Instant) -> Outputs {
+        let mut out = Outputs::default();
+        let vp = match viewpoint_from_msg(m) {
+            Ok(vp) => vp,
+            Err(e) => {
+                out.warn(format!("viewpoint ignored: {e}"));
+                return out;
+            }
+        };
+        if vp.division_id > self.divisions.last_id() {
+            if self.early.len() == EARLY_VIEWPOINTS {
+                self.early.pop_front();
+            }
+            self.early.push_back(vp);
+            return out;
+        }
+        if self
+            .divisions
+            .current()
+            .is_some_and(|d| d.division_id == vp.division_id)
+        {
+            self.take_viewpoint(vp, &mut out);
+            self.conclude_if_ready(now, false, &mut out).await;
+        }
+        out
+    }
+
+    /// Checks the coordinator's timeout.
+    pub async fn on_tick(&mut self, now: Instant) -> Outputs {
+        let mut out = Outputs::default();
+        self.conclude_if_ready(now, true, &mut out).await;
+        out
+    }
+
+    /// Checks a viewpoint of the current division against it and keeps it if this
+    /// agent coordinates its group.
+    fn take_viewpoint(&mut self, vp: ViewpointIn, out: &mut Outputs) {
+        let Some(division) = self.divisions.current() else {
+            return;
+        };
+        let Some(group) = division.group(vp.group_id) else {
+            out.warn(format!(
+                "viewpoint of {:?} ignored: division {} has no group {}",
+                vp.vehicle, vp.division_id, vp.group_id
+            ));
+            return;
+        };
+        if !group.members.contains(&vp.vehicle) {
+            out.warn(format!(
+                "viewpoint of {:?} ignored: not a member of group {} of division {}",
+                vp.vehicle, vp.group_id, vp.division_id
+            ));
+            return;
+        }
+        let Some(c) = self
+            .coordinating
+            .as_mut()
+            .filter(|c| c.division_id == vp.division_id && c.group.id == vp.group_id)
+        else {
+            return;
+        };
+        if vp.round != 1 {
+            out.warn(format!(
+                "viewpoint of {:?} for round {} ignored: viewpoints are given in round 1",
+                vp.vehicle, vp.round
+            ));
+            return;
+        }
+        match c.viewpoints.get(&vp.vehicle) {
+            Some(known) if *known == vp.reply => {}
+            Some(_) => out.warn(format!(
+                "second, different viewpoint of {:?} for division {} ignored",
+                vp.vehicle, vp.division_id
+            )),
+            None => {
+                c.viewpoints.insert(vp.vehicle, vp.reply);
+            }
+        }
+    }
+
+    async fn start(
+        &mut self,
+        division: Division,
+        frame: Arc<Frame>,
+        now: Instant,
+        out: &mut Outputs,
+    ) {
+        if let Some(old) = self.coordinating.take() {
+            out.warn(format!(
+                "division {} superseded by {} before its viewpoints were complete",
+                old.division_id, division.division_id
+            ));
+        }
+        match self.opts.mode {
+            Mode::Ivd => self.believe(&division, &frame, out).await,
+            Mode::Ign | Mode::Iign => {
+                if let Some(group) = division.group_of(&self.id).cloned() {
+                    self.negotiate(&division, group, frame, now, out).await;
+                }
+            }
+            Mode::Fcfs | Mode::Optimal => {}
+        }
+        let early: Vec<ViewpointIn> = std::mem::take(&mut self.early).into_iter().collect();
+        for vp in early {
+            match vp.division_id.cmp(&division.division_id) {
+                std::cmp::Ordering::Equal => self.take_viewpoint(vp, out),
+                std::cmp::Ordering::Greater => self.early.push_back(vp),
+                std::cmp::Ordering::Less => {}
+            }
+        }
+        self.conclude_if_ready(now, false, out).await;
+    }
+
+    async fn believe(&self, division: &Division, frame: &Frame, out: &mut Outputs) {
+        let members = division.members();
+        if !members.contains(&self.id) {
+            return;
+        }
+        let situation = frame.situation.restrict(&members);
+        let group_of = |id: &str| division.group_of(id).map_or(0, |g| g.id);
+        let (order, source) = match ivd_belief(
+            self.reasoner.as_ref(),
+            &self.id,
+            &situation,
+            &self.opts.decision,
+        )
+        .await
+        {
+            Ok((belief, _)) => (belief.order, OrderSource::Individual),
+            Err(e) => {
+                out.warn(format!("own belief failed ({e}); first come, first served"));
+                (
+                    fcfs(&situation, self.opts.decision.negotiation.brake_max),
+                    OrderSource::Fallback,
+                )
+            }
+        };
+        let entries: Vec<(String, u32)> = order
+            .into_iter()
+            .map(|id| {
+                let g = group_of(&id);
+                (id, g)
+            })
+            .collect();
+        out.local_orders.push(order_msg(
+            frame.header.stamp.clone(),
+            division.division_id,
+            source,
+            &entries,
+            &self.id,
+        ));
+    }
+
+    async fn negotiate(
+        &mut self,
+        division: &Division,
+        group: Group,
+        frame: Arc<Frame>,
+        now: Instant,
+        out: &mut Outputs,
+    ) {
+        let stamp = frame.header.stamp.clone();
+        if group.members.len() == 1 {
+            out.local_orders.push(order_msg(
+                stamp,
+                division.division_id,
+                OrderSource::IntraGroup,
+                &[(self.id.clone(), group.id)],
+                &self.id,
+            ));
+            return;
+        }
+        let request = match viewpoint_request(
+            &self.id,
+            &group.members,
+            &frame.situation,
+            &self.opts.decision.negotiation,
+        ) {
+            Ok(r) => r,
+            Err(e) => {
+                out.warn(format!(
+                    "no viewpoint for division {}: {e}",
+                    division.division_id
+                ));
+                return;
+            }
+        };
+        let expects = !request.pairs.is_empty();
+        let mut own = None;
+        if expects {
+            match self.reasoner.viewpoint(&request).await {
+                Ok(reply) => {
+                    out.viewpoints.push(viewpoint_msg(
+                        stamp,
+                        &self.id,
+                        division.division_id,
+                        group.id,
+                        1,
+                        &reply,
+                    ));
+                    own = Some(reply);
+                }
+                Err(e) => out.warn(format!(
+                    "own viewpoint failed for division {}: {e}; abstaining",
+                    division.division_id
+                )),
+            }
+        }
+        if group.members[0] == self.id {
+            let mut viewpoints = BTreeMap::new();
+            if let Some(reply) = own {
+                viewpoints.insert(self.id.clone(), reply);
+            }
+            self.coordinating = Some(Coordination {
+                division_id: division.division_id,
+                group,
+                frame,
+                expects,
+                viewpoints,
+                deadline: now + self.opts.viewpoint_timeout,
+            });
+        }
+    }
+
+    async fn conclude_if_ready(&mut self, now: Instant, timed: bool, out: &mut Outputs) {
+        let ready = self
+            .coordinating
+            .as_ref()
+            .is_some_and(|c| c.complete() || (timed && now >= c.deadline));
+        if !ready {
+            return;
+        }
+        let c = self.coordinating.take().expect("checked");
+        let members = &c.group.members;
+        let viewpoints: Vec<(String, Result<ViewpointReply, ReasonerError>)> = if c.expects {
+            members
+                .iter()
+                .map(|m| {
+                    let reply = c.viewpoints.get(m).cloned().ok_or_else(|| {
+                        ReasonerError::Unavailable(format!("no viewpoint from {m} in time"))
+                    });
+                    (m.clone(), reply)
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let missing: Vec<&String> = viewpoints
+            .iter()
+            .filter(|(_, r)| r.is_err())
+            .map(|(m, _)| m)
+            .collect();
+        if !missing.is_empty() {
+            out.warn(format!(
+                "division {} group {}: no viewpoint from {missing:?} within {:?}; they abstain",
+                c.division_id, c.group.id, self.opts.viewpoint_timeout
+            ));
+        }
+        let transcribing = Transcribing::new(self.reasoner.as_ref());
+        let result = conclude(
+            &transcribing,
+            c.group.id as usize,
+            members,
+            &c.frame.situation,
+            &viewpoints,
+            &self.opts.decision.negotiation,
+        )
+        .await;
+        let calls = transcribing.into_calls();
+        let stamp = c.frame.header.stamp.clone();
+        let (order, source) = match result {
+            Ok(outcome) => {
+                out.records.extend(intra_records(
+                    &stamp,
+                    c.division_id,
+                    c.group.id,
+                    &outcome,
+                    self.reasoner.name(),
+                    &calls,
+                ));
+                out.note(
+                    Level::Info,
+                    format!(
+                        "division {} group {}: order {:?} after {} round(s){}",
+                        c.division_id,
+                        c.group.id,
+                        outcome.order,
+                        outcome.rounds,
+                        if outcome.fallback { " (fallback)" } else { "" }
+                    ),
+                );
+                let source = if outcome.fallback {
+                    OrderSource::Fallback
+                } else {
+                    OrderSource::IntraGroup
+                };
+                (outcome.order, source)
+            }
+            Err(e) => {
+                out.warn(format!(
+                    "division {} group {}: negotiation failed ({e}); first come, first served",
+                    c.division_id, c.group.id
+                ));
+                let sit = c.frame.situation.restrict(members);
+                (
+                    fcfs(&sit, self.opts.decision.negotiation.brake_max),
+                    OrderSource::Fallback,
+                )
+            }
+        };
+        let entries: Vec<(String, u32)> = order.into_iter().map(|id| (id, c.group.id)).collect();
+        out.local_orders
+            .push(order_msg(stamp, c.division_id, source, &entries, &self.id));
+    }
+}

@@ -1,0 +1,59 @@
+//! `rsu_negotiator`: the roadside unit (V2I).
+
+use std::process::ExitCode;
+
+use clap::Parser;
+use v2x_core::schedule::SearchOptions;
+use v2x_graph::options::timeout;
+use v2x_graph::rsu::{Rsu, RsuOptions};
+use v2x_graph::run::{run_node, Input, NodeArgs, Output};
+use v2x_graph::{make_reasoner, DecisionArgs};
+
+/// The roadside unit: the global pass order from the groups' orders (I&IGN), or the
+/// reference schedules (FCFS, optimal), on /v2x/pass_order, with the negotiation
+/// records.
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Cli {
+    /// Wall seconds to wait for every group's local order; a missing group's members
+    /// then go first come, first served.
+    #[arg(long, default_value_t = RsuOptions::default().order_timeout.as_secs_f64())]
+    order_timeout: f64,
+    /// Optimal mode: most search nodes (planned vehicles) before taking the best order
+    /// found.
+    #[arg(long, default_value_t = SearchOptions::default().max_nodes)]
+    max_nodes: u64,
+    #[command(flatten)]
+    decision: DecisionArgs,
+    #[command(flatten)]
+    node: NodeArgs,
+}
+
+async fn run(cli: Cli) -> anyhow::Result<()> {
+    let decision = cli.decision.decision_options()?;
+    let reasoner = make_reasoner(&cli.decision.reasoner, &decision.planner)?;
+    let opts = RsuOptions {
+        mode: cli.decision.mode,
+        decision,
+        order_timeout: timeout("order-timeout", cli.order_timeout)?,
+        search: SearchOptions {
+            max_nodes: cli.max_nodes,
+        },
+    };
+    run_node(
+        &cli.node,
+        "/",
+        "rsu_negotiator",
+        &[Input::Map, Input::States, Input::Groups, Input::LocalOrders],
+        &[Output::PassOrder, Output::Records],
+        Rsu::new(opts, reasoner),
+    )
+    .await?;
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    cli.node.init_logging();
+    v2x_graph::run::main_with(run(cli), "rsu_negotiator")
+}

@@ -1,0 +1,60 @@
+//! `vehicle_agent`: one connected vehicle's part in the negotiation (V2V).
+
+use std::process::ExitCode;
+
+use clap::Parser;
+use v2x_graph::agent::{AgentOptions, VehicleAgent};
+use v2x_graph::options::timeout;
+use v2x_graph::run::{run_node, Input, NodeArgs, Output};
+use v2x_graph::{make_reasoner, DecisionArgs};
+
+/// One vehicle's agent: its viewpoint in its group's negotiation, the group's
+/// consensus when it coordinates the group (IGN, I&IGN), or its own pass-order belief
+/// (IVD).
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Cli {
+    /// The vehicle (VehicleState.id), e.g. cav3.
+    #[arg(long)]
+    vehicle_id: String,
+    /// Wall seconds a coordinator waits for its members' viewpoints; a missing one
+    /// abstains.
+    #[arg(long, default_value_t = AgentOptions::default().viewpoint_timeout.as_secs_f64())]
+    viewpoint_timeout: f64,
+    #[command(flatten)]
+    decision: DecisionArgs,
+    /// Default namespace: /<vehicle-id>.
+    #[command(flatten)]
+    node: NodeArgs,
+}
+
+async fn run(cli: Cli) -> anyhow::Result<()> {
+    if cli.vehicle_id.is_empty() {
+        anyhow::bail!("--vehicle-id must not be empty");
+    }
+    let decision = cli.decision.decision_options()?;
+    let reasoner = make_reasoner(&cli.decision.reasoner, &decision.planner)?;
+    let opts = AgentOptions {
+        mode: cli.decision.mode,
+        decision,
+        viewpoint_timeout: timeout("viewpoint-timeout", cli.viewpoint_timeout)?,
+    };
+    let agent = VehicleAgent::new(cli.vehicle_id.clone(), opts, reasoner);
+    let namespace = format!("/{}", cli.vehicle_id);
+    run_node(
+        &cli.node,
+        &namespace,
+        "vehicle_agent",
+        &[Input::Map, Input::States, Input::Groups, Input::Viewpoints],
+        &[Output::Viewpoints, Output::LocalOrders, Output::Records],
+        agent,
+    )
+    .await?;
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    cli.node.init_logging();
+    v2x_graph::run::main_with(run(cli), "vehicle_agent")
+}

@@ -1,0 +1,438 @@
+//! The action planner's logic: one command array per states message.
+//!
+//! For the states of step k it waits for the division in force at k (the division
+//! message of step k) and that division's orders: the global pass order (I&IGN, FCFS,
+//! optimal), every group's local order (IGN) or every active vehicle's own order (IVD).
+//! Then it plans exactly as the core's `modes::decide` does ([`plan_iign`],
+//! [`plan_ign`], [`plan_ivd`]), with the vehicles already past their conflicts planned
+//! first (free flow, still behind their leaders). If the orders are not complete after
+//! `order_timeout`, the previous orders are kept (vehicles they do not cover follow
+//! them first come, first served) and that is logged.
+//!
+//! Every driving vehicle of step k gets exactly one command, and no other vehicle.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use v2x_core::modes::{plan_ign, plan_iign, plan_ivd, DecisionOptions, IvdBelief};
+use v2x_core::planner::VehiclePlan;
+use v2x_core::schedule::fcfs;
+use v2x_core::CoreResult;
+use v2x_msgs::msg;
+
+use crate::convert::{
+    commands_msg, division_from_msg, order_from_msg, Division, OrderIn, OrderSource,
+};
+use crate::options::Mode;
+use crate::outputs::{take_map, take_states, Level, Outputs};
+use crate::world::{Frame, World, FRAMES_KEPT};
+
+/// Divisions whose orders are kept.
+const DIVISIONS_KEPT: u32 = 16;
+
+/// Options of the action planner.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlannerNodeOptions {
+    /// Decision mode.
+    pub mode: Mode,
+    /// Planner options (and the braking used for FCFS fallbacks).
+    pub decision: DecisionOptions,
+    /// How long to wait for the orders of a step's division (wall time).
+    pub order_timeout: Duration,
+}
+
+impl Default for PlannerNodeOptions {
+    fn default() -> Self {
+        Self {
+            mode: Mode::Iign,
+            decision: DecisionOptions::default(),
+            order_timeout: Duration::from_secs(3),
+        }
+    }
+}
+
+/// The orders a step is planned from.
+#[derive(Debug, Clone, PartialEq)]
+enum InForce {
+    Global(Vec<String>),
+    Groups(Vec<Vec<String>>),
+    Beliefs(Vec<IvdBelief>),
+}
+
+impl InForce {
+    /// One sequence (for the timeout fallback): the global order, or the group orders
+    /// one after the other; beliefs give none.
+    fn flatten(&self) -> Vec<String> {
+        match self {
+            Self::Global(ids) => ids.clone(),
+            Self::Groups(groups) => groups.concat(),
+            Self::Beliefs(_) => Vec::new(),
+        }
+    }
+}
+
+#[derive(Debug)]
+struct Pending {
+    frame: Arc<Frame>,
+    since: Instant,
+}
+
+/// The action planner.
+#[derive(Debug)]
+pub struct ActionPlanner {
+    opts: PlannerNodeOptions,
+    world: World,
+    /// Divisions by the step they are in force at.
+    divisions: BTreeMap<u32, Division>,
+    globals: BTreeMap<u32, OrderIn>,
+    locals: BTreeMap<u32, Vec<OrderIn>>,
+    /// Divisions whose orders were found unusable (warned once).
+    refused: BTreeSet<u32>,
+    pending: Option<Pending>,
+    previous: Option<InForce>,
+    last_answered: Option<u32>,
+}
+
+impl ActionPlanner {
+    /// A planner.
+    pub fn new(opts: PlannerNodeOptions) -> Self {
+        Self {
+            opts,
+            world: World::default(),
+            divisions: BTreeMap::new(),
+            globals: BTreeMap::new(),
+            locals: BTreeMap::new(),
+            refused: BTreeSet::new(),
+            pending: None,
+            previous: None,
+            last_answered: None,
+        }
+    }
+
+    /// The step of the last command array sent.
+    pub fn last_answered(&self) -> Option<u32> {
+        self.last_answered
+    }
+
+    /// Takes the map.
+    pub fn on_map(&mut self, m: &msg::IntersectionMap, now: Instant) -> Outputs {
+        let mut out = Outputs::default();
+        for frame in take_map(&mut self.world, m, &mut out) {
+            self.set_pending(frame, now, &mut out);
+        }
+        self.try_answer(now, false, &mut out);
+        out
+    }
+
+    /// Takes the states of a step: answers at once if its orders are known.
+    pub fn on_states(&mut self, m: &msg::VehicleStateArray, now: Instant) -> Outputs {
+        let mut out = Outputs::default();
+        if let Some(frame) = take_states(&mut self.world, m, &mut out) {
+            self.set_pending(frame, now, &mut out);
+            self.try_answer(now, false, &mut out);
+        }
+        out
+    }
+
+    fn set_pending(&mut self, frame: Arc<Frame>, now: Instant, out: &mut Outputs) {
+        let since = match self.pending.take() {
+            Some(old) => {
+                out.warn(format!(
+                    "states of step {} came before step {} was answered; answering the newer",
+                    frame.step, old.frame.step
+                ));
+                old.since
+            }
+            None => now,
+        };
+        let oldest = frame.step.saturating_sub(FRAMES_KEPT as u32);
+        self.divisions.retain(|step, _| *step >= oldest);
+        self.pending = Some(Pending { frame, since });
+    }
+
+    /// Takes a division message.
+    pub fn on_groups(&mut self, m: &msg::GroupAssignment, now: Instant) -> Outputs {
+        let mut out = Outputs::default();
+        match division_from_msg(m) {
+            Ok(d) => {
+                self.divisions.insert(d.step, d);
+                self.try_answer(now, false, &mut out);
+            }
+            Err(e) => out.warn(format!("division {} ignored: {e}", m.division_id)),
+        }
+        out
+    }
+
+    /// Takes a global pass order.
+    pub fn on_pass_order(&mut self, m: &msg::PassOrder, now: Instant) -> Outputs {
+        let mut out = Outputs::default();
+        match order_from_msg(m) {
+            Ok(o) => {
+                self.globals.insert(o.division_id, o);
+                self.prune_orders();
+                self.try_answer(now, false, &mut out);
+            }
+            Err(e) => out.warn(format!("pass order ignored: {e}")),
+        }
+        out
+    }
+
+    /// Takes a local order (a group's or a vehicle's).
+    pub fn on_local_order(&mut self, m: &msg::PassOrder, now: Instant) -> Outputs {
+        let mut out = Outputs::default();
+        match order_from_msg(m) {
+            Ok(o) => {
+                self.locals.entry(o.division_id).or_default().push(o);
+                self.prune_orders();
+                self.try_answer(now, false, &mut out);
+            }
+            Err(e) => out.warn(format!("local order ignored: {e}")),
+        }
+        out
+    }
+
+    /// Answers a step whose orders did not come in time.
+    pub fn on_tick(&mut self, now: Instant) -> Outputs {
+        let mut out = Outputs::default();
+        self.try_answer(now, true, &mut out);
+        out
+    }
+
+    fn prune_orders(&mut self) {
+        let newest = self
+            .globals
+            .keys()
+            .chain(self.locals.keys())
+            .max()
+            .copied()
+            .unwrap_or(0);
+        let oldest = newest.saturating_sub(DIVISIONS_KEPT);
+        self.globals.retain(|d, _| *d >= oldest);
+        self.locals.retain(|d, _| *d >= oldest);
+        self.refused.retain(|d| *d >= oldest);
+    }
+
+    fn try_answer(&mut self, now: Instant, timed: bool, out: &mut Outputs) {
+        let Some((frame, since)) = self
+            .pending
+            .as_ref()
+            .map(|p| (Arc::clone(&p.frame), p.since))
+        else {
+            return;
+        };
+        let division = self.divisions.get(&frame.step).cloned();
+        let in_force = division
+            .as_ref()
+            .and_then(|d| self.orders_for(d, &frame, out));
+        let plans = match (&division, in_force) {
+            (Some(d), Some(in_force)) => {
+                let members = driving_members(d, &frame);
+                match self.plan(&in_force, &frame, &members) {
+                    Ok(plans) => {
+                        self.previous = Some(in_force);
+                        plans
+                    }
+                    Err(e) => {
+                        out.warn(format!(
+                            "step {}: planning failed ({e}); first come, first served",
+                            frame.step
+                        ));
+                        self.fallback(&frame, Some(d), out)
+                    }
+                }
+            }
+            _ if timed && now.duration_since(since) >= self.opts.order_timeout => {
+                let what = match &division {
+                    None => format!("no division for step {}", frame.step),
+                    Some(d) => format!("the orders of division {} are incomplete", d.division_id),
+                };
+                out.warn(format!(
+                    "step {}: {what} after {:?}; keeping the previous orders",
+                    frame.step, self.opts.order_timeout
+                ));
+                self.fallback(&frame, division.as_ref(), out)
+            }
+            _ => return,
+        };
+        self.pending = None;
+        let commands = self.commands(&frame, &plans, out);
+        out.commands.push(commands);
+        self.last_answered = Some(frame.step);
+    }
+
+    /// The orders of `d`, once complete; vehicles that no longer drive are left out.
+    fn orders_for(&mut self, d: &Division, frame: &Frame, out: &mut Outputs) -> Option<InForce> {
+        let members = driving_members(d, frame);
+        if d.groups.is_empty() {
+            return Some(InForce::Global(Vec::new()));
+        }
+        let keep = |ids: Vec<String>| -> Vec<String> {
+            ids.into_iter().filter(|id| frame.is_driving(id)).collect()
+        };
+        let refuse = |refused: &mut BTreeSet<u32>, out: &mut Outputs, why: String| {
+            if refused.insert(d.division_id) {
+                out.warn(format!(
+                    "orders of division {} ignored: {why}",
+                    d.division_id
+                ));
+            }
+        };
+        let all = d.members();
+        if self.opts.mode.global_order() {
+            let o = self.globals.get(&d.division_id)?;
+            let mut sorted = o.ids();
+            sorted.sort();
+            if sorted != all {
+                refuse(
+                    &mut self.refused,
+                    out,
+                    format!(
+                        "global order {:?} is not the division's vehicles {all:?}",
+                        o.ids()
+                    ),
+                );
+                return None;
+            }
+            return Some(InForce::Global(keep(o.ids())));
+        }
+        let locals = self.locals.get(&d.division_id)?;
+        match self.opts.mode {
+            Mode::Ign => {
+                let mut groups = Vec::with_capacity(d.groups.len());
+                for g in &d.groups {
+                    let o = locals.iter().find(|o| {
+                        matches!(o.source, OrderSource::IntraGroup | OrderSource::Fallback) && {
+                            let mut ids = o.ids();
+                            ids.sort();
+                            ids == g.members
+                        }
+                    })?;
+                    groups.push(keep(o.ids()));
+                }
+                Some(InForce::Groups(groups))
+            }
+            Mode::Ivd => {
+                let mut beliefs = Vec::with_capacity(members.len());
+                for v in &members {
+                    let o = locals.iter().find(|o| {
+                        o.decided_by == *v
+                            && matches!(o.source, OrderSource::Individual | OrderSource::Fallback)
+                    })?;
+                    if let Some(bad) = o.ids().into_iter().find(|id| !all.contains(id)) {
+                        refuse(
+                            &mut self.refused,
+                            out,
+                            format!("{v}'s order names {bad:?}, not of the division"),
+                        );
+                        return None;
+                    }
+                    let order = keep(o.ids());
+                    beliefs.push(IvdBelief {
+                        vehicle: v.clone(),
+                        visible: order.clone(),
+                        order,
+                        dropped: 0,
+                    });
+                }
+                Some(InForce::Beliefs(beliefs))
+            }
+            Mode::Iign | Mode::Fcfs | Mode::Optimal => unreachable!("global modes handled above"),
+        }
+    }
+
+    fn plan(
+        &self,
+        in_force: &InForce,
+        frame: &Frame,
+        members: &[String],
+    ) -> CoreResult<Vec<VehiclePlan>> {
+        let lead = frame.lead(members);
+        let planner = &self.opts.decision.planner;
+        match in_force {
+            InForce::Global(ids) => plan_iign(&lead, ids, &frame.situation, planner),
+            InForce::Groups(groups) => plan_ign(&lead, groups, &frame.situation, planner),
+            InForce::Beliefs(beliefs) => plan_ivd(&lead, beliefs, &frame.situation, planner),
+        }
+    }
+
+    /// The previous orders (as one sequence) for the vehicles they cover, then the others
+    /// first come, first served; braking if even that cannot be planned.
+    fn fallback(
+        &self,
+        frame: &Frame,
+        division: Option<&Division>,
+        out: &mut Outputs,
+    ) -> Vec<VehiclePlan> {
+        let active = division.map_or_else(|| frame.active.clone(), |d| driving_members(d, frame));
+        let mut order: Vec<String> = self
+            .previous
+            .as_ref()
+            .map(InForce::flatten)
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|id| active.contains(id))
+            .collect();
+        let rest = frame.situation.restrict(&active);
+        for id in fcfs(&rest, self.opts.decision.negotiation.brake_max) {
+            if !order.contains(&id) {
+                order.push(id);
+            }
+        }
+        plan_iign(
+            &frame.lead(&active),
+            &order,
+            &frame.situation,
+            &self.opts.decision.planner,
+        )
+        .unwrap_or_else(|e| {
+            out.warn(format!(
+                "step {}: fallback planning failed ({e}); braking",
+                frame.step
+            ));
+            Vec::new()
+        })
+    }
+
+    /// One command per driving vehicle, from its plan; braking where there is none.
+    fn commands(
+        &self,
+        frame: &Frame,
+        plans: &[VehiclePlan],
+        out: &mut Outputs,
+    ) -> msg::AccelerationCommandArray {
+        let brake = -self.opts.decision.planner.limits.brake;
+        let per_vehicle: Vec<VehiclePlan> = frame
+            .driving()
+            .into_iter()
+            .map(
+                |id| match plans.iter().find(|p| p.id == id && p.accel.is_finite()) {
+                    Some(p) => p.clone(),
+                    None => {
+                        out.warn(format!("step {}: no plan for {id}; braking", frame.step));
+                        VehiclePlan {
+                            id,
+                            accel: brake,
+                            targets: Vec::new(),
+                            clear_time: None,
+                            delay: 0.0,
+                        }
+                    }
+                },
+            )
+            .collect();
+        out.note(
+            Level::Debug,
+            format!("step {}: {} command(s)", frame.step, per_vehicle.len()),
+        );
+        commands_msg(&frame.header, frame.step, &per_vehicle)
+    }
+}
+
+/// The division's members that drive at `frame`, sorted.
+fn driving_members(d: &Division, frame: &Frame) -> Vec<String> {
+    d.members()
+        .into_iter()
+        .filter(|id| frame.is_driving(id))
+        .collect()
+}

@@ -1,0 +1,361 @@
+//! The roadside unit's logic (V2I).
+//!
+//! * I&IGN: once every group of the new division has its local order (or after
+//!   `order_timeout`, a missing group taking its first-come-first-served order), the
+//!   core's [`negotiate_global`] gives the global order; one record per round (none for
+//!   a single group) and the order on `/v2x/pass_order` (`SOURCE_INTER_GROUP`, or
+//!   `SOURCE_FALLBACK` when a fallback decided).
+//! * FCFS / optimal: on each new division, the core's [`fcfs`] or [`optimal`] order of
+//!   the active vehicles, published the same way (`SOURCE_INTER_GROUP`, no records).
+//! * IVD / IGN: nothing.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use v2x_core::modes::DecisionOptions;
+use v2x_core::negotiation::{negotiate_global, GroupOrder, Reasoner};
+use v2x_core::schedule::{fcfs, optimal, SearchOptions};
+use v2x_msgs::msg;
+
+use crate::convert::{
+    global_entries, inter_records, order_from_msg, order_msg, Division, OrderIn, OrderSource,
+};
+use crate::division::DivisionFeed;
+use crate::options::Mode;
+use crate::outputs::{take_map, take_states, Level, Outputs};
+use crate::reasoner::Transcribing;
+use crate::world::{Frame, World};
+
+/// Local orders kept for divisions the RSU has not seen yet.
+const EARLY_ORDERS: usize = 256;
+
+/// Options of the roadside unit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RsuOptions {
+    /// Decision mode.
+    pub mode: Mode,
+    /// Negotiation and planner options.
+    pub decision: DecisionOptions,
+    /// How long to wait for the groups' local orders (wall time).
+    pub order_timeout: Duration,
+    /// Limits of the optimal order's search.
+    pub search: SearchOptions,
+}
+
+impl Default for RsuOptions {
+    fn default() -> Self {
+        Self {
+            mode: Mode::Iign,
+            decision: DecisionOptions::default(),
+            order_timeout: Duration::from_secs(2),
+            search: SearchOptions::default(),
+        }
+    }
+}
+
+#[derive(Debug)]
+struct Pending {
+    division: Division,
+    frame: Arc<Frame>,
+    orders: BTreeMap<u32, (Vec<String>, OrderSource)>,
+    deadline: Instant,
+}
+
+/// The roadside unit.
+pub struct Rsu {
+    opts: RsuOptions,
+    reasoner: Arc<dyn Reasoner>,
+    world: World,
+    divisions: DivisionFeed,
+    pending: Option<Pending>,
+    early: VecDeque<OrderIn>,
+}
+
+impl std::fmt::Debug for Rsu {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Rsu")
+            .field("mode", &self.opts.mode)
+            .field("reasoner", &self.reasoner.name())
+            .finish_non_exhaustive()
+    }
+}
+
+impl Rsu {
+    /// A roadside unit.
+    pub fn new(opts: RsuOptions, reasoner: Arc<dyn Reasoner>) -> Self {
+        Self {
+            opts,
+            reasoner,
+            world: World::default(),
+            divisions: DivisionFeed::default(),
+            pending: None,
+            early: VecDeque::new(),
+        }
+    }
+
+    /// Takes the map.
+    pub async fn on_map(&mut self, m: &msg::IntersectionMap, now: Instant) -> Outputs {
+        let mut out = Outputs::default();
+        if !take_map(&mut self.world, m, &mut out).is_empty() {
+            if let Some((d, f)) = self.divisions.on_frame(&self.world, &mut out) {
+                self.start(d, f, now, &mut out).await;
+            }
+        }
+        out
+    }
+
+    /// Takes the states of a step.
+    pub async fn on_states(&mut self, m: &msg::VehicleStateArray, now: Instant) -> Outputs {
+        let mut out = Outputs::default();
+        if take_states(&mut self.world, m, &mut out).is_some() {
+            if let Some((d, f)) = self.divisions.on_frame(&self.world, &mut out) {
+                self.start(d, f, now, &mut out).await;
+            }
+        }
+        out
+    }
+
+    /// Takes a division message.
+    pub async fn on_groups(&mut self, m: &msg::GroupAssignment, now: Instant) -> Outputs {
+        let mut out = Outputs::default();
+        if let Some((d, f)) = self.divisions.offer(m, &self.world, &mut out) {
+            self.start(d, f, now, &mut out).await;
+        }
+        out
+    }
+
+    /// Takes a local order (a group's, or a vehicle's in IVD, which is not for the RSU).
+    pub async fn on_local_order(&mut self, m: &msg::PassOrder, now: Instant) -> Outputs {
+        let mut out = Outputs::default();
+        if self.opts.mode != Mode::Iign || m.source == msg::PassOrder::SOURCE_INDIVIDUAL {
+            return out;
+        }
+        let order = match order_from_msg(m) {
+            Ok(o) => o,
+            Err(e) => {
+                out.warn(format!("local order ignored: {e}"));
+                return out;
+            }
+        };
+        if order.division_id > self.divisions.last_id() {
+            if self.early.len() == EARLY_ORDERS {
+                self.early.pop_front();
+            }
+            self.early.push_back(order);
+            return out;
+        }
+        self.take_order(order, &mut out);
+        self.global_if_ready(now, false, &mut out).await;
+        out
+    }
+
+    /// Checks the timeout.
+    pub async fn on_tick(&mut self, now: Instant) -> Outputs {
+        let mut out = Outputs::default();
+        self.global_if_ready(now, true, &mut out).await;
+        out
+    }
+
+    fn take_order(&mut self, order: OrderIn, out: &mut Outputs) {
+        let Some(p) = self
+            .pending
+            .as_mut()
+            .filter(|p| p.division.division_id == order.division_id)
+        else {
+            return;
+        };
+        let group_id = order.entries.first().map(|(_, g)| *g);
+        let group = group_id.and_then(|g| p.division.group(g));
+        let Some(group) = group.filter(|g| {
+            let mut ids = order.ids();
+            ids.sort();
+            order.entries.iter().all(|(_, gid)| *gid == g.id) && ids == g.members
+        }) else {
+            out.warn(format!(
+                "local order {:?} for division {} ignored: it is not one group's members",
+                order.ids(),
+                order.division_id
+            ));
+            return;
+        };
+        p.orders
+            .entry(group.id)
+            .or_insert_with(|| (order.ids(), order.source));
+    }
+
+    async fn start(
+        &mut self,
+        division: Division,
+        frame: Arc<Frame>,
+        now: Instant,
+        out: &mut Outputs,
+    ) {
+        if let Some(old) = self.pending.take() {
+            out.warn(format!(
+                "division {} superseded by {} before all its local orders came",
+                old.division.division_id, division.division_id
+            ));
+        }
+        match self.opts.mode {
+            Mode::Iign => {
+                self.pending = Some(Pending {
+                    division: division.clone(),
+                    frame,
+                    orders: BTreeMap::new(),
+                    deadline: now + self.opts.order_timeout,
+                });
+                let early: Vec<OrderIn> = std::mem::take(&mut self.early).into_iter().collect();
+                for o in early {
+                    match o.division_id.cmp(&division.division_id) {
+                        std::cmp::Ordering::Equal => self.take_order(o, out),
+                        std::cmp::Ordering::Greater => self.early.push_back(o),
+                        std::cmp::Ordering::Less => {}
+                    }
+                }
+                self.global_if_ready(now, false, out).await;
+            }
+            Mode::Fcfs | Mode::Optimal => self.schedule(&division, &frame, out),
+            Mode::Ivd | Mode::Ign => {}
+        }
+    }
+
+    fn schedule(&self, division: &Division, frame: &Frame, out: &mut Outputs) {
+        let members = division.members();
+        let sit = frame.situation.restrict(&members);
+        let brake_max = self.opts.decision.negotiation.brake_max;
+        let order = if self.opts.mode == Mode::Optimal {
+            match optimal(&sit, &[], &self.opts.decision.planner, &self.opts.search) {
+                Ok(s) => {
+                    if !s.exact {
+                        out.warn(format!(
+                            "division {}: optimal search stopped after {} nodes; best order found",
+                            division.division_id, s.nodes
+                        ));
+                    }
+                    s.order
+                }
+                Err(e) => {
+                    out.warn(format!(
+                        "division {}: optimal order failed ({e}); FCFS",
+                        division.division_id
+                    ));
+                    fcfs(&sit, brake_max)
+                }
+            }
+        } else {
+            fcfs(&sit, brake_max)
+        };
+        out.pass_orders.push(order_msg(
+            frame.header.stamp.clone(),
+            division.division_id,
+            OrderSource::InterGroup,
+            &with_groups(division, order),
+            "",
+        ));
+    }
+
+    async fn global_if_ready(&mut self, now: Instant, timed: bool, out: &mut Outputs) {
+        let ready = self.pending.as_ref().is_some_and(|p| {
+            p.orders.len() == p.division.groups.len() || (timed && now >= p.deadline)
+        });
+        if !ready {
+            return;
+        }
+        let p = self.pending.take().expect("checked");
+        let d = &p.division;
+        let brake_max = self.opts.decision.negotiation.brake_max;
+        let mut missing = Vec::new();
+        let mut fallback = false;
+        let groups: Vec<GroupOrder> = d
+            .groups
+            .iter()
+            .map(|g| {
+                let order = match p.orders.get(&g.id) {
+                    Some((order, source)) => {
+                        fallback |= *source == OrderSource::Fallback;
+                        order.clone()
+                    }
+                    None => {
+                        missing.push(g.id);
+                        fcfs(&p.frame.situation.restrict(&g.members), brake_max)
+                    }
+                };
+                GroupOrder {
+                    group: g.id as usize,
+                    order,
+                }
+            })
+            .collect();
+        if !missing.is_empty() {
+            fallback = true;
+            out.warn(format!(
+                "division {}: no local order from group(s) {missing:?} within {:?}; their members go first come, first served",
+                d.division_id, self.opts.order_timeout
+            ));
+        }
+        let transcribing = Transcribing::new(self.reasoner.as_ref());
+        let result = negotiate_global(
+            &transcribing,
+            &groups,
+            &p.frame.situation,
+            &self.opts.decision.negotiation,
+        )
+        .await;
+        let calls = transcribing.into_calls();
+        let stamp = p.frame.header.stamp.clone();
+        let entries = match result {
+            Ok(outcome) => {
+                out.records.extend(inter_records(
+                    &stamp,
+                    d.division_id,
+                    &outcome,
+                    self.reasoner.name(),
+                    &calls,
+                ));
+                fallback |= outcome.fallback;
+                out.note(
+                    Level::Info,
+                    format!(
+                        "division {}: global order {:?} after {} round(s)",
+                        d.division_id,
+                        outcome
+                            .order
+                            .iter()
+                            .map(|e| e.id.as_str())
+                            .collect::<Vec<_>>(),
+                        outcome.rounds
+                    ),
+                );
+                global_entries(&outcome.order)
+            }
+            Err(e) => {
+                fallback = true;
+                out.warn(format!(
+                    "division {}: global negotiation failed ({e}); first come, first served",
+                    d.division_id
+                ));
+                let sit = p.frame.situation.restrict(&d.members());
+                with_groups(d, fcfs(&sit, brake_max))
+            }
+        };
+        let source = if fallback {
+            OrderSource::Fallback
+        } else {
+            OrderSource::InterGroup
+        };
+        out.pass_orders
+            .push(order_msg(stamp, d.division_id, source, &entries, ""));
+    }
+}
+
+/// `(vehicle, its group id)` for each vehicle of `order`.
+fn with_groups(division: &Division, order: Vec<String>) -> Vec<(String, u32)> {
+    order
+        .into_iter()
+        .map(|id| {
+            let g = division.group_of(&id).map_or(0, |g| g.id);
+            (id, g)
+        })
+        .collect()
+}

@@ -1,0 +1,406 @@
+//! The DDS loop every node shares: subscriptions feeding one event queue, the node's
+//! [`Logic`] handling each event, its [`Outputs`] published and logged, a tick for
+//! timeouts, and a clean shutdown on SIGINT/SIGTERM.
+
+use std::time::{Duration, Instant};
+
+use async_trait::async_trait;
+use clap::{Args, ValueEnum};
+use tokio::sync::mpsc;
+use tokio::task::JoinHandle;
+use v2x_msgs::msg;
+use v2x_msgs::RosMessage;
+use v2x_ros::ros2_client::qos::History;
+use v2x_ros::{
+    topics, Logger, RosError, Shutdown, Topic, TypedPublisher, TypedSubscription, V2xNode,
+};
+
+use crate::outputs::{Level, Outputs};
+
+/// Reader history of every subscription: deep enough that a burst (one order per
+/// vehicle, one viewpoint per member) is never cut while the node is busy.
+const READER_DEPTH: usize = 256;
+
+/// How often the timeouts are checked.
+const TICK: Duration = Duration::from_millis(20);
+
+/// A message a node takes.
+#[derive(Debug, Clone)]
+pub enum Event {
+    /// `/v2x/map`.
+    Map(msg::IntersectionMap),
+    /// `/v2x/vehicle_states`.
+    States(msg::VehicleStateArray),
+    /// `/v2x/groups`.
+    Groups(msg::GroupAssignment),
+    /// `/v2x/negotiation/viewpoints`.
+    Viewpoint(msg::PassOrderViewpoint),
+    /// `/v2x/negotiation/local_orders`.
+    LocalOrder(msg::PassOrder),
+    /// `/v2x/pass_order`.
+    PassOrder(msg::PassOrder),
+}
+
+/// The topics a node subscribes to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Input {
+    /// `/v2x/map`.
+    Map,
+    /// `/v2x/vehicle_states`.
+    States,
+    /// `/v2x/groups`.
+    Groups,
+    /// `/v2x/negotiation/viewpoints`.
+    Viewpoints,
+    /// `/v2x/negotiation/local_orders`.
+    LocalOrders,
+    /// `/v2x/pass_order`.
+    PassOrder,
+}
+
+/// The topics a node publishes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Output {
+    /// `/v2x/groups`.
+    Groups,
+    /// `/v2x/negotiation/viewpoints`.
+    Viewpoints,
+    /// `/v2x/negotiation/local_orders`.
+    LocalOrders,
+    /// `/v2x/pass_order`.
+    PassOrder,
+    /// `/v2x/negotiation/records`.
+    Records,
+    /// `/v2x/acceleration_commands`.
+    Commands,
+}
+
+/// A node's logic, driven by the loop.
+#[async_trait]
+pub trait Logic: Send {
+    /// Handles one message received at `now`.
+    async fn handle(&mut self, event: Event, now: Instant) -> Outputs;
+    /// Checks timeouts.
+    async fn tick(&mut self, now: Instant) -> Outputs;
+}
+
+/// Log level of a node.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LogLevel {
+    /// Everything, one line per step.
+    Debug,
+    /// Negotiation results and ignored input.
+    Info,
+    /// Ignored input, timeouts, fallbacks.
+    Warn,
+    /// Errors only.
+    Error,
+}
+
+/// Options of the process (not of the decisions).
+#[derive(Debug, Clone, PartialEq, Args)]
+pub struct NodeArgs {
+    /// What goes to /rosout and stderr (stderr: unless V2X_LOG says otherwise).
+    #[arg(long, value_enum, default_value_t = LogLevel::Info)]
+    pub log_level: LogLevel,
+    /// ROS namespace of the node (topic names are absolute and do not change).
+    #[arg(long)]
+    pub namespace: Option<String>,
+}
+
+impl NodeArgs {
+    /// Sets up stderr logging at the chosen level. Call first thing in `main`.
+    pub fn init_logging(&self) {
+        if std::env::var_os("V2X_LOG").is_none() {
+            let level = match self.log_level {
+                LogLevel::Debug => "debug",
+                LogLevel::Info => "info",
+                LogLevel::Warn => "warn",
+                LogLevel::Error => "error",
+            };
+            // Before any other thread exists.
+            std::env::set_var("V2X_LOG", level);
+        }
+        v2x_ros::init_stderr_logging();
+    }
+}
+
+fn subscribe<M: RosMessage>(
+    node: &mut V2xNode,
+    topic: &Topic<M>,
+) -> Result<TypedSubscription<M>, RosError> {
+    let qos = topic.qos().clone().history(History::KeepLast {
+        depth: READER_DEPTH,
+    });
+    node.subscription(&Topic::with_name(topic.name(), qos))
+}
+
+fn forward<M: RosMessage>(
+    sub: TypedSubscription<M>,
+    tx: mpsc::UnboundedSender<Event>,
+    wrap: fn(M) -> Event,
+    logger: Logger,
+) -> JoinHandle<()> {
+    tokio::spawn(async move {
+        loop {
+            match sub.recv().await {
+                Ok(m) => {
+                    if tx.send(wrap(m)).is_err() {
+                        break;
+                    }
+                }
+                Err(e) => logger.warn(format_args!("ignored: {e}")),
+            }
+        }
+    })
+}
+
+#[derive(Default)]
+struct Publishers {
+    groups: Option<TypedPublisher<msg::GroupAssignment>>,
+    viewpoints: Option<TypedPublisher<msg::PassOrderViewpoint>>,
+    local_orders: Option<TypedPublisher<msg::PassOrder>>,
+    pass_order: Option<TypedPublisher<msg::PassOrder>>,
+    records: Option<TypedPublisher<msg::NegotiationRecord>>,
+    commands: Option<TypedPublisher<msg::AccelerationCommandArray>>,
+}
+
+fn send<M: RosMessage>(publisher: &Option<TypedPublisher<M>>, msgs: Vec<M>, logger: &Logger) {
+    if msgs.is_empty() {
+        return;
+    }
+    let Some(p) = publisher else {
+        logger.error(format_args!(
+            "{} {} message(s) with no publisher",
+            msgs.len(),
+            M::TYPE_NAME
+        ));
+        return;
+    };
+    for m in msgs {
+        if let Err(e) = p.publish(m) {
+            logger.error(e);
+        }
+    }
+}
+
+impl Publishers {
+    fn new(node: &mut V2xNode, outputs: &[Output]) -> Result<Self, RosError> {
+        let mut p = Self::default();
+        for o in outputs {
+            match o {
+                Output::Groups => p.groups = Some(node.publisher(&topics::GROUPS)?),
+                Output::Viewpoints => p.viewpoints = Some(node.publisher(&topics::VIEWPOINTS)?),
+                Output::LocalOrders => {
+                    p.local_orders = Some(node.publisher(&topics::LOCAL_ORDERS)?)
+                }
+                Output::PassOrder => p.pass_order = Some(node.publisher(&topics::PASS_ORDER)?),
+                Output::Records => p.records = Some(node.publisher(&topics::NEGOTIATION_RECORDS)?),
+                Output::Commands => {
+                    p.commands = Some(node.publisher(&topics::ACCELERATION_COMMANDS)?)
+                }
+            }
+        }
+        Ok(p)
+    }
+
+    /// Logs, then publishes in pipeline order (records before the orders they led to).
+    fn publish(&self, out: Outputs, logger: &Logger, level: LogLevel) {
+        for (l, line) in &out.log {
+            match (l, level) {
+                (Level::Warn, LogLevel::Error) => {}
+                (Level::Warn, _) => logger.warn(line),
+                (Level::Info, LogLevel::Debug | LogLevel::Info) => logger.info(line),
+                (Level::Debug, LogLevel::Debug) => logger.debug(line),
+                _ => {}
+            }
+        }
+        send(&self.groups, out.groups, logger);
+        send(&self.viewpoints, out.viewpoints, logger);
+        send(&self.records, out.records, logger);
+        send(&self.local_orders, out.local_orders, logger);
+        send(&self.pass_order, out.pass_orders, logger);
+        send(&self.commands, out.commands, logger);
+    }
+}
+
+/// Runs node `name` until SIGINT/SIGTERM: subscribes to `inputs`, publishes `outputs`,
+/// and feeds every message to `logic`.
+///
+/// # Errors
+/// [`RosError`] if the node, a topic or the signal handlers cannot be set up.
+pub async fn run_node(
+    args: &NodeArgs,
+    default_namespace: &str,
+    name: &str,
+    inputs: &[Input],
+    outputs: &[Output],
+    mut logic: impl Logic,
+) -> Result<(), RosError> {
+    let shutdown = Shutdown::on_signals()?;
+    let namespace = args.namespace.as_deref().unwrap_or(default_namespace);
+    let mut node = V2xNode::new(namespace, name)?;
+    let logger = node.logger().clone();
+    let (tx, mut rx) = mpsc::unbounded_channel();
+    let mut tasks = Vec::new();
+    for input in inputs {
+        let (tx, l) = (tx.clone(), logger.clone());
+        tasks.push(match input {
+            Input::Map => forward(subscribe(&mut node, &topics::MAP)?, tx, Event::Map, l),
+            Input::States => forward(
+                subscribe(&mut node, &topics::VEHICLE_STATES)?,
+                tx,
+                Event::States,
+                l,
+            ),
+            Input::Groups => forward(subscribe(&mut node, &topics::GROUPS)?, tx, Event::Groups, l),
+            Input::Viewpoints => forward(
+                subscribe(&mut node, &topics::VIEWPOINTS)?,
+                tx,
+                Event::Viewpoint,
+                l,
+            ),
+            Input::LocalOrders => forward(
+                subscribe(&mut node, &topics::LOCAL_ORDERS)?,
+                tx,
+                Event::LocalOrder,
+                l,
+            ),
+            Input::PassOrder => forward(
+                subscribe(&mut node, &topics::PASS_ORDER)?,
+                tx,
+                Event::PassOrder,
+                l,
+            ),
+        });
+    }
+    drop(tx);
+    let publishers = Publishers::new(&mut node, outputs)?;
+    node.start_spinner()?;
+    logger.info(format_args!(
+        "{} up on domain {}",
+        node.fully_qualified_name(),
+        node.domain_id()
+    ));
+    let mut tick = tokio::time::interval(TICK);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let reason = loop {
+        let out = tokio::select! {
+            biased;
+            reason = shutdown.wait() => break format!("{reason:?}"),
+            event = rx.recv() => match event {
+                Some(event) => logic.handle(event, Instant::now()).await,
+                None => break "subscriptions closed".to_string(),
+            },
+            _ = tick.tick() => logic.tick(Instant::now()).await,
+        };
+        publishers.publish(out, &logger, args.log_level);
+    };
+    logger.info(format_args!("shutting down ({reason})"));
+    for t in &tasks {
+        t.abort();
+    }
+    for t in tasks {
+        if let Err(e) = t.await {
+            if !e.is_cancelled() {
+                logger.error(format_args!("subscription task failed: {e}"));
+            }
+        }
+    }
+    drop(publishers);
+    node.shutdown().await;
+    Ok(())
+}
+
+#[async_trait]
+impl Logic for crate::divider::GroupDivider {
+    async fn handle(&mut self, event: Event, _now: Instant) -> Outputs {
+        match event {
+            Event::Map(m) => self.on_map(&m),
+            Event::States(m) => self.on_states(&m),
+            _ => Outputs::default(),
+        }
+    }
+
+    async fn tick(&mut self, _now: Instant) -> Outputs {
+        Outputs::default()
+    }
+}
+
+#[async_trait]
+impl Logic for crate::agent::VehicleAgent {
+    async fn handle(&mut self, event: Event, now: Instant) -> Outputs {
+        match event {
+            Event::Map(m) => self.on_map(&m, now).await,
+            Event::States(m) => self.on_states(&m, now).await,
+            Event::Groups(m) => self.on_groups(&m, now).await,
+            Event::Viewpoint(m) => self.on_viewpoint(&m, now).await,
+            _ => Outputs::default(),
+        }
+    }
+
+    async fn tick(&mut self, now: Instant) -> Outputs {
+        self.on_tick(now).await
+    }
+}
+
+#[async_trait]
+impl Logic for crate::rsu::Rsu {
+    async fn handle(&mut self, event: Event, now: Instant) -> Outputs {
+        match event {
+            Event::Map(m) => self.on_map(&m, now).await,
+            Event::States(m) => self.on_states(&m, now).await,
+            Event::Groups(m) => self.on_groups(&m, now).await,
+            Event::LocalOrder(m) => self.on_local_order(&m, now).await,
+            _ => Outputs::default(),
+        }
+    }
+
+    async fn tick(&mut self, now: Instant) -> Outputs {
+        self.on_tick(now).await
+    }
+}
+
+#[async_trait]
+impl Logic for crate::planner::ActionPlanner {
+    async fn handle(&mut self, event: Event, now: Instant) -> Outputs {
+        match event {
+            Event::Map(m) => self.on_map(&m, now),
+            Event::States(m) => self.on_states(&m, now),
+            Event::Groups(m) => self.on_groups(&m, now),
+            Event::LocalOrder(m) => self.on_local_order(&m, now),
+            Event::PassOrder(m) => self.on_pass_order(&m, now),
+            Event::Viewpoint(_) => Outputs::default(),
+        }
+    }
+
+    async fn tick(&mut self, now: Instant) -> Outputs {
+        self.on_tick(now)
+    }
+}
+
+/// Runs a node's `main` future on a two-worker tokio runtime; exit status 0, or 1 with
+/// the error on stderr.
+pub fn main_with(
+    fut: impl std::future::Future<Output = anyhow::Result<()>>,
+    name: &str,
+) -> std::process::ExitCode {
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+    {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("{name}: error: cannot start the runtime: {e}");
+            return std::process::ExitCode::from(1);
+        }
+    };
+    match runtime.block_on(fut) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{name}: error: {e:#}");
+            std::process::ExitCode::from(1)
+        }
+    }
+}
