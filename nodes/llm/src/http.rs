@@ -1,0 +1,446 @@
+//! OpenAI-compatible chat backend over HTTP (OpenAI, Ollama, vLLM, llama.cpp's server,
+//! `v2x llm-serve`). Settings and the per-server notes are in `docs/LLM.md`.
+//!
+//! - Each attempt has a timeout; timeouts, connection failures, HTTP 5xx and 429 are
+//!   retried with exponential backoff (`Retry-After` honoured, capped); other HTTP errors
+//!   and malformed bodies fail at once with the server's message.
+//! - A request with a schema is sent with `response_format: {"type":"json_schema",...}`.
+//!   If the server rejects that (HTTP 400/422), the request is repeated once with
+//!   `{"type":"json_object"}` and the schema spelled out in the system prompt; when that
+//!   works, later requests go straight to `json_object`.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use async_trait::async_trait;
+use serde_json::Value;
+
+use crate::chat::{ChatBackend, ChatMessage, ChatReply, ChatRequest, FinishReason, Role, Usage};
+use crate::embedded::DEFAULT_MODEL_NAME;
+use crate::error::{LlmError, LlmResult};
+use crate::openai::{JsonSchemaFormat, ResponseFormat, WireContent, WireMessage, WireRequest, WireResponse};
+
+/// Base URL when none is configured: `v2x llm-serve` on its default port.
+pub const DEFAULT_BASE_URL: &str = "http://127.0.0.1:8088/v1";
+/// Longest wait between two attempts.
+const MAX_BACKOFF: Duration = Duration::from_secs(10);
+/// Characters of an error body kept in error messages.
+const ERROR_BODY_CHARS: usize = 300;
+
+/// How a request's JSON schema is passed to the server.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JsonMode {
+    /// `response_format: json_schema`, falling back to `json_object` if rejected.
+    Schema,
+    /// `response_format: json_object` with the schema in the system prompt.
+    Object,
+    /// No `response_format`; the schema only in the system prompt (servers without JSON mode).
+    Prompt,
+}
+
+impl std::str::FromStr for JsonMode {
+    type Err = LlmError;
+    fn from_str(s: &str) -> LlmResult<Self> {
+        match s {
+            "schema" => Ok(Self::Schema),
+            "object" => Ok(Self::Object),
+            "prompt" => Ok(Self::Prompt),
+            other => Err(LlmError::Config(format!("json mode {other:?} (expected schema, object or prompt)"))),
+        }
+    }
+}
+
+/// Settings of [`HttpBackend`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct HttpConfig {
+    /// Up to and including the API version, e.g. `https://api.openai.com/v1`.
+    pub base_url: String,
+    pub model: String,
+    pub api_key: Option<String>,
+    /// Limit of one attempt, connection to last byte.
+    pub timeout: Duration,
+    pub connect_timeout: Duration,
+    /// Extra attempts after the first one for retryable failures.
+    pub max_retries: u32,
+    /// Wait before the first retry; doubles on each further one.
+    pub backoff: Duration,
+    pub json_mode: JsonMode,
+}
+
+impl HttpConfig {
+    /// Defaults for a server at `base_url` serving `model`.
+    pub fn new(base_url: impl Into<String>, model: impl Into<String>) -> Self {
+        Self {
+            base_url: base_url.into(),
+            model: model.into(),
+            api_key: None,
+            timeout: Duration::from_secs(60),
+            connect_timeout: Duration::from_secs(5),
+            max_retries: 2,
+            backoff: Duration::from_millis(250),
+            json_mode: JsonMode::Schema,
+        }
+    }
+
+    /// Settings from the environment (see [`HttpConfig::from_lookup`]).
+    pub fn from_env() -> LlmResult<Self> {
+        Self::from_lookup(|k| std::env::var(k).ok().filter(|v| !v.is_empty()))
+    }
+
+    /// Settings from a variable lookup: `V2X_LLM_BASE_URL` (default [`DEFAULT_BASE_URL`]),
+    /// `V2X_LLM_MODEL` (default the embedded model's name), `V2X_LLM_API_KEY` or else
+    /// `OPENAI_API_KEY`, `V2X_LLM_TIMEOUT_S` (per attempt, default 60),
+    /// `V2X_LLM_RETRIES` (default 2), `V2X_LLM_JSON_MODE` (`schema`|`object`|`prompt`).
+    pub fn from_lookup(get: impl Fn(&str) -> Option<String>) -> LlmResult<Self> {
+        let mut c = Self::new(
+            get("V2X_LLM_BASE_URL").unwrap_or_else(|| DEFAULT_BASE_URL.to_owned()),
+            get("V2X_LLM_MODEL").unwrap_or_else(|| DEFAULT_MODEL_NAME.to_owned()),
+        );
+        c.api_key = get("V2X_LLM_API_KEY").or_else(|| get("OPENAI_API_KEY"));
+        if let Some(t) = get("V2X_LLM_TIMEOUT_S") {
+            let secs: f64 = t.parse().map_err(|_| LlmError::Config(format!("V2X_LLM_TIMEOUT_S={t:?} is not a number")))?;
+            c.timeout = Duration::try_from_secs_f64(secs)
+                .ok()
+                .filter(|d| !d.is_zero())
+                .ok_or_else(|| LlmError::Config(format!("V2X_LLM_TIMEOUT_S={t:?} must be positive")))?;
+        }
+        if let Some(r) = get("V2X_LLM_RETRIES") {
+            c.max_retries =
+                r.parse().map_err(|_| LlmError::Config(format!("V2X_LLM_RETRIES={r:?} is not a count")))?;
+        }
+        if let Some(m) = get("V2X_LLM_JSON_MODE") {
+            c.json_mode = m
+                .parse()
+                .map_err(|_| LlmError::Config(format!("V2X_LLM_JSON_MODE={m:?}: expected schema, object or prompt")))?;
+        }
+        Ok(c)
+    }
+
+    #[must_use]
+    pub fn api_key(mut self, key: impl Into<String>) -> Self {
+        self.api_key = Some(key.into());
+        self
+    }
+
+    #[must_use]
+    pub fn timeout(mut self, t: Duration) -> Self {
+        self.timeout = t;
+        self
+    }
+
+    #[must_use]
+    pub fn max_retries(mut self, n: u32) -> Self {
+        self.max_retries = n;
+        self
+    }
+
+    #[must_use]
+    pub fn backoff(mut self, d: Duration) -> Self {
+        self.backoff = d;
+        self
+    }
+
+    #[must_use]
+    pub fn json_mode(mut self, m: JsonMode) -> Self {
+        self.json_mode = m;
+        self
+    }
+}
+
+/// A [`ChatBackend`] talking to an OpenAI-compatible server.
+#[derive(Debug)]
+pub struct HttpBackend {
+    config: HttpConfig,
+    url: String,
+    client: reqwest::Client,
+    /// The server refused `json_schema` once and accepted `json_object`.
+    schema_rejected: AtomicBool,
+}
+
+/// One failed attempt, and whether another may help.
+struct Failure {
+    error: LlmError,
+    retry: bool,
+    retry_after: Option<Duration>,
+}
+
+impl HttpBackend {
+    pub fn new(config: HttpConfig) -> LlmResult<Self> {
+        let base = config.base_url.trim_end_matches('/');
+        if !(base.starts_with("http://") || base.starts_with("https://")) {
+            return Err(LlmError::Config(format!("base URL {base:?} must start with http:// or https://")));
+        }
+        let url = format!("{base}/chat/completions");
+        reqwest::Url::parse(&url).map_err(|e| LlmError::Config(format!("base URL {base:?}: {e}")))?;
+        let client = reqwest::Client::builder()
+            .connect_timeout(config.connect_timeout)
+            .build()
+            .map_err(|e| LlmError::Config(format!("HTTP client: {e}")))?;
+        Ok(Self { config, url, client, schema_rejected: AtomicBool::new(false) })
+    }
+
+    /// A backend configured from the environment ([`HttpConfig::from_env`]).
+    pub fn from_env() -> LlmResult<Self> {
+        Self::new(HttpConfig::from_env()?)
+    }
+
+    pub fn config(&self) -> &HttpConfig {
+        &self.config
+    }
+
+    /// The request body for `req` under `mode`.
+    fn body(&self, req: &ChatRequest, mode: JsonMode) -> WireRequest {
+        let mut messages = req.messages.clone();
+        let response_format = match (&req.json_schema, mode) {
+            (None, _) => None,
+            (Some(schema), JsonMode::Schema) => Some(ResponseFormat::JsonSchema {
+                json_schema: JsonSchemaFormat {
+                    name: req.schema_name.clone(),
+                    schema: Some(schema.clone()),
+                    strict: Some(true),
+                },
+            }),
+            (Some(schema), m) => {
+                spell_out_schema(&mut messages, schema);
+                (m == JsonMode::Object).then_some(ResponseFormat::JsonObject { schema: None })
+            }
+        };
+        WireRequest {
+            model: self.config.model.clone(),
+            messages: messages
+                .into_iter()
+                .map(|m| WireMessage { role: m.role.as_str().to_owned(), content: Some(WireContent::Text(m.content)) })
+                .collect(),
+            max_tokens: Some(req.max_tokens),
+            max_completion_tokens: None,
+            temperature: Some(req.temperature),
+            seed: req.seed,
+            response_format,
+            stream: None,
+            n: None,
+        }
+    }
+
+    /// Send `body`, retrying retryable failures; returns the parsed reply.
+    async fn send(&self, body: &WireRequest, started: Instant) -> LlmResult<ChatReply> {
+        let attempts = self.config.max_retries + 1;
+        let mut attempt = 0;
+        loop {
+            attempt += 1;
+            let failure = match self.attempt(body, attempt).await {
+                Ok(reply) => return Ok(ChatReply { latency: started.elapsed(), ..reply }),
+                Err(f) => f,
+            };
+            if !failure.retry || attempt >= attempts {
+                return Err(failure.error);
+            }
+            let exp = self.config.backoff.saturating_mul(1 << (attempt - 1).min(16));
+            let wait = failure.retry_after.unwrap_or(exp).min(MAX_BACKOFF);
+            log::warn!("LLM attempt {attempt}/{attempts} failed ({}); retrying in {wait:?}", failure.error);
+            tokio::time::sleep(wait).await;
+        }
+    }
+
+    async fn attempt(&self, body: &WireRequest, attempt: u32) -> Result<ChatReply, Failure> {
+        let url = &self.url;
+        let mut rb = self.client.post(url).timeout(self.config.timeout).json(body);
+        if let Some(key) = &self.config.api_key {
+            rb = rb.bearer_auth(key);
+        }
+        let transport = |e: reqwest::Error| {
+            if e.is_timeout() {
+                Failure {
+                    error: LlmError::Timeout { url: url.clone(), attempts: attempt, per_attempt: self.config.timeout },
+                    retry: true,
+                    retry_after: None,
+                }
+            } else {
+                Failure {
+                    error: LlmError::Transport { url: url.clone(), attempts: attempt, reason: error_chain(&e) },
+                    retry: e.is_connect() || e.is_request() || e.is_body(),
+                    retry_after: None,
+                }
+            }
+        };
+        let resp = rb.send().await.map_err(transport)?;
+        let status = resp.status();
+        let retry_after = resp
+            .headers()
+            .get(reqwest::header::RETRY_AFTER)
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.trim().parse::<u64>().ok())
+            .map(Duration::from_secs);
+        let text = resp.text().await.map_err(transport)?;
+        if !status.is_success() {
+            return Err(Failure {
+                error: LlmError::Http {
+                    url: url.clone(),
+                    status: status.as_u16(),
+                    attempts: attempt,
+                    body: server_message(&text),
+                },
+                retry: status.is_server_error() || status.as_u16() == 429,
+                retry_after,
+            });
+        }
+        parse_reply(&text).map_err(|reason| Failure {
+            error: LlmError::BadResponse { url: url.clone(), reason },
+            retry: false,
+            retry_after: None,
+        })
+    }
+}
+
+#[async_trait]
+impl ChatBackend for HttpBackend {
+    fn model(&self) -> &str {
+        &self.config.model
+    }
+
+    async fn chat(&self, request: &ChatRequest) -> LlmResult<ChatReply> {
+        if request.messages.is_empty() {
+            return Err(LlmError::InvalidRequest("no messages".to_owned()));
+        }
+        let started = Instant::now();
+        let mode = match self.config.json_mode {
+            JsonMode::Schema if self.schema_rejected.load(Ordering::Relaxed) => JsonMode::Object,
+            m => m,
+        };
+        let first = self.send(&self.body(request, mode), started).await;
+        match first {
+            Err(LlmError::Http { status: 400 | 422, body, .. }) if mode == JsonMode::Schema && request.json_schema.is_some() => {
+                log::warn!("{} rejected response_format json_schema ({body}); falling back to json_object", self.url);
+                let reply = self.send(&self.body(request, JsonMode::Object), started).await?;
+                self.schema_rejected.store(true, Ordering::Relaxed);
+                Ok(reply)
+            }
+            other => other,
+        }
+    }
+}
+
+/// Add "answer with JSON matching this schema" to the system prompt.
+fn spell_out_schema(messages: &mut Vec<ChatMessage>, schema: &Value) {
+    let note = format!("Answer with one JSON object only, valid against this JSON schema:\n{schema}");
+    match messages.iter_mut().find(|m| m.role == Role::System) {
+        Some(sys) => {
+            sys.content.push_str("\n\n");
+            sys.content.push_str(&note);
+        }
+        None => messages.insert(0, ChatMessage::system(note)),
+    }
+}
+
+/// The reply of a chat-completions body, or why it is not one.
+fn parse_reply(text: &str) -> Result<ChatReply, String> {
+    let wire: WireResponse = serde_json::from_str(text)
+        .map_err(|e| format!("body is not a chat completion ({e}): {:?}", truncate(text, ERROR_BODY_CHARS)))?;
+    let choice = wire.choices.into_iter().next().ok_or("reply has no choices")?;
+    let content = match (choice.message.content, choice.message.refusal) {
+        (Some(c), _) => c,
+        (None, Some(r)) => return Err(format!("the model refused: {r}")),
+        (None, None) => return Err("reply message has no content".to_owned()),
+    };
+    let usage = wire.usage.map_or(Usage::default(), |u| Usage {
+        prompt_tokens: u.prompt_tokens,
+        completion_tokens: u.completion_tokens,
+    });
+    let finish_reason = match choice.finish_reason.as_deref() {
+        Some("stop") | None => FinishReason::Stop,
+        Some("length") => FinishReason::Length,
+        Some(_) => FinishReason::Other,
+    };
+    Ok(ChatReply { content, usage, latency: Duration::ZERO, model: wire.model, finish_reason })
+}
+
+/// The `error.message` of an OpenAI-style error body, else the body itself (shortened).
+fn server_message(text: &str) -> String {
+    let msg = serde_json::from_str::<Value>(text).ok().and_then(|v| match &v["error"] {
+        Value::String(s) => Some(s.clone()),
+        e => e["message"].as_str().map(str::to_owned),
+    });
+    truncate(msg.as_deref().unwrap_or(text), ERROR_BODY_CHARS)
+}
+
+fn truncate(s: &str, n: usize) -> String {
+    match s.char_indices().nth(n) {
+        Some((i, _)) => format!("{}...", &s[..i]),
+        None => s.to_owned(),
+    }
+}
+
+fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut out = e.to_string();
+    let mut src = e.source();
+    while let Some(s) = src {
+        out.push_str(": ");
+        out.push_str(&s.to_string());
+        src = s.source();
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn config_from_lookup_reads_every_setting() {
+        let env = [
+            ("V2X_LLM_BASE_URL", "http://localhost:11434/v1"),
+            ("V2X_LLM_MODEL", "qwen2.5:0.5b"),
+            ("OPENAI_API_KEY", "sk-test"),
+            ("V2X_LLM_TIMEOUT_S", "2.5"),
+            ("V2X_LLM_RETRIES", "4"),
+            ("V2X_LLM_JSON_MODE", "object"),
+        ];
+        let get = |k: &str| env.iter().find(|(n, _)| *n == k).map(|(_, v)| v.to_string());
+        let c = HttpConfig::from_lookup(get).unwrap();
+        assert_eq!(c.base_url, "http://localhost:11434/v1");
+        assert_eq!(c.model, "qwen2.5:0.5b");
+        assert_eq!(c.api_key.as_deref(), Some("sk-test"));
+        assert_eq!(c.timeout, Duration::from_millis(2500));
+        assert_eq!(c.max_retries, 4);
+        assert_eq!(c.json_mode, JsonMode::Object);
+        let d = HttpConfig::from_lookup(|_| None).unwrap();
+        assert_eq!((d.base_url.as_str(), d.model.as_str()), (DEFAULT_BASE_URL, DEFAULT_MODEL_NAME));
+        assert!(d.api_key.is_none());
+    }
+
+    #[test]
+    fn config_errors_name_the_variable() {
+        for (k, v) in [("V2X_LLM_TIMEOUT_S", "soon"), ("V2X_LLM_TIMEOUT_S", "0"), ("V2X_LLM_RETRIES", "-1"), ("V2X_LLM_JSON_MODE", "xml")] {
+            let e = HttpConfig::from_lookup(|n| (n == k).then(|| v.to_owned())).unwrap_err().to_string();
+            assert!(e.contains(k), "{e}");
+        }
+        assert!(HttpBackend::new(HttpConfig::new("localhost:8080", "m")).is_err());
+    }
+
+    #[test]
+    fn parse_reply_reads_content_usage_and_reasons() {
+        let ok = r#"{"model":"m","choices":[{"message":{"content":"{}"},"finish_reason":"length"}],"usage":{"prompt_tokens":7,"completion_tokens":3}}"#;
+        let r = parse_reply(ok).unwrap();
+        assert_eq!((r.content.as_str(), r.usage.prompt_tokens, r.usage.completion_tokens), ("{}", 7, 3));
+        assert_eq!(r.finish_reason, FinishReason::Length);
+        assert!(parse_reply("<html>").unwrap_err().contains("not a chat completion"));
+        assert!(parse_reply(r#"{"choices":[]}"#).unwrap_err().contains("no choices"));
+        assert!(parse_reply(r#"{"choices":[{"message":{"refusal":"no"}}]}"#).unwrap_err().contains("refused"));
+        assert_eq!(server_message(r#"{"error":{"message":"bad schema"}}"#), "bad schema");
+    }
+
+    #[test]
+    fn schema_goes_to_response_format_or_prompt() {
+        let b = HttpBackend::new(HttpConfig::new("http://127.0.0.1:1/v1", "m")).unwrap();
+        let schema = serde_json::json!({"type": "object", "properties": {"a": {"type": "boolean"}}, "required": ["a"]});
+        let req = ChatRequest::new(vec![ChatMessage::system("sys"), ChatMessage::user("q")]).with_schema("answer", schema);
+        let s = serde_json::to_value(b.body(&req, JsonMode::Schema)).unwrap();
+        assert_eq!(s["response_format"]["type"], "json_schema");
+        assert_eq!(s["response_format"]["json_schema"]["name"], "answer");
+        assert_eq!(s["messages"][0]["content"], "sys");
+        let o = serde_json::to_value(b.body(&req, JsonMode::Object)).unwrap();
+        assert_eq!(o["response_format"]["type"], "json_object");
+        assert!(o["messages"][0]["content"].as_str().unwrap().contains("JSON schema"));
+        let p = serde_json::to_value(b.body(&req, JsonMode::Prompt)).unwrap();
+        assert!(p.get("response_format").is_none());
+    }
+}
