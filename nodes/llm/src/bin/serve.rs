@@ -19,11 +19,22 @@ struct Args {
     /// GGUF model file (default: $V2X_LLM_MODEL_PATH or .cache/models/).
     #[arg(long)]
     model: Option<PathBuf>,
+    /// Inference threads (default: $CANDLE_NUM_THREADS, else 1).
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
-#[tokio::main]
-async fn main() -> ExitCode {
-    match run(Args::parse()).await {
+fn main() -> ExitCode {
+    let args = Args::parse();
+    v2x_llm::embedded::set_threads_before_start(args.threads);
+    let runtime = match tokio::runtime::Runtime::new() {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("v2x-llm-serve: cannot start the async runtime: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match runtime.block_on(run(args)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("v2x-llm-serve: {e:#}");

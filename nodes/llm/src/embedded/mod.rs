@@ -9,15 +9,21 @@
 //!
 //! The key/value cache after a conversation's system message is kept (a few entries), so
 //! repeated decisions with the same system prompt only pay for the user message.
+//!
+//! Threads: candle's CPU pool is sized once per process from `CANDLE_NUM_THREADS` (else
+//! `RAYON_NUM_THREADS`, else the physical cores). On a machine shared with other work, one
+//! thread is much faster than two (see docs/BENCHMARKS.md); the binaries set it with
+//! `--threads` before anything runs.
 
 pub mod tokenizer;
 
+use std::io::Cursor;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use async_trait::async_trait;
-use candle_core::quantized::gguf_file;
+use candle_core::quantized::{gguf_file, GgmlDType, QTensor};
 use candle_core::{Device, Tensor};
 use candle_transformers::models::quantized_llama::{ModelWeights, MAX_SEQ_LEN};
 use rand::rngs::StdRng;
@@ -36,6 +42,19 @@ pub const DEFAULT_MODEL_FILE: &str = "SmolLM2-135M-Instruct.Q4_1.gguf";
 pub const DEFAULT_MODEL_NAME: &str = "smollm2-135m-instruct";
 /// Environment variable that overrides the model path.
 pub const MODEL_PATH_ENV: &str = "V2X_LLM_MODEL_PATH";
+
+/// Environment variable that sizes candle's CPU thread pool (read once per process).
+pub const THREADS_ENV: &str = "CANDLE_NUM_THREADS";
+
+/// For binaries, at the very start of `main` (before any other thread exists): set
+/// [`THREADS_ENV`] to `threads`, or to 1 if neither it nor the variable is set.
+pub fn set_threads_before_start(threads: Option<usize>) {
+    match threads {
+        Some(n) => std::env::set_var(THREADS_ENV, n.max(1).to_string()),
+        None if std::env::var_os(THREADS_ENV).is_none() => std::env::set_var(THREADS_ENV, "1"),
+        None => {}
+    }
+}
 
 /// Prompt tokens fed to the model per forward pass during prefill.
 const PREFILL_CHUNK: usize = 256;
@@ -112,7 +131,7 @@ impl EmbeddedModel {
             .and_then(|v| v.to_u32().ok())
             .map_or(MAX_SEQ_LEN, |c| (c as usize).min(MAX_SEQ_LEN));
         let device = Device::Cpu;
-        let weights = ModelWeights::from_gguf(content, &mut file, &device).map_err(|e| bad(e.to_string()))?;
+        let weights = load_weights(content, &mut file, &device).map_err(|e| bad(e.to_string()))?;
         let trie = TokenTrie::new(
             (0..tokenizer.vocab_size() as u32)
                 .filter(|&i| !tokenizer.is_special(i))
@@ -169,8 +188,8 @@ impl EmbeddedModel {
             )));
         }
         let t0 = Instant::now();
-        let (mut weights, cached) = self.start_state(&ids, system_len)?;
-        let mut logits = self.forward(&mut weights, &ids[cached..], cached)?;
+        let (mut weights, start, cached) = self.start_state(&ids, system_len)?;
+        let mut logits = self.forward(&mut weights, &ids[start..], start)?;
         let prefill = t0.elapsed();
 
         let t1 = Instant::now();
@@ -247,9 +266,10 @@ impl EmbeddedModel {
         })
     }
 
-    /// Model state to continue from: a cached system-prompt state when one matches,
-    /// else a fresh state (after caching this prompt's system block, if long enough).
-    fn start_state(&self, ids: &[u32], system_len: usize) -> LlmResult<(ModelWeights, usize)> {
+    /// Model state to continue from and its position: a cached system-prompt state when
+    /// one matches, else a fresh state (after caching this prompt's system block, if long
+    /// enough). The third value is the number of prompt tokens served from the cache.
+    fn start_state(&self, ids: &[u32], system_len: usize) -> LlmResult<(ModelWeights, usize, usize)> {
         let poisoned = |_| LlmError::Inference("prefix cache lock poisoned".to_owned());
         {
             let mut cache = self.prefixes.lock().map_err(poisoned)?;
@@ -261,14 +281,15 @@ impl EmbeddedModel {
                 .map(|(i, _)| i);
             if let Some(i) = hit {
                 let entry = cache.remove(i);
-                let state = (entry.weights.clone(), entry.tokens.len());
+                let n = entry.tokens.len();
+                let state = (entry.weights.clone(), n, n);
                 cache.push(entry);
                 return Ok(state);
             }
         }
         let mut weights = self.weights.clone();
         if system_len < MIN_CACHED_PREFIX || system_len >= ids.len() {
-            return Ok((weights, 0));
+            return Ok((weights, 0, 0));
         }
         self.forward(&mut weights, &ids[..system_len], 0)?;
         let mut cache = self.prefixes.lock().map_err(poisoned)?;
@@ -276,7 +297,7 @@ impl EmbeddedModel {
             cache.remove(0);
         }
         cache.push(CachedPrefix { tokens: ids[..system_len].to_vec(), weights: weights.clone() });
-        Ok((weights, system_len))
+        Ok((weights, system_len, 0))
     }
 
     /// Feed `tokens` at position `pos`; the logits of the last one.
@@ -332,6 +353,37 @@ impl EmbeddedModel {
         }
         Ok(best)
     }
+}
+
+/// Quantisations without a SIMD kernel in candle's CPU backend; their tensors are
+/// re-quantised to Q8_0 at load (AVX2 kernel): prompt processing gets ~5x faster for
+/// ~50% more memory (SmolLM2-135M Q4_1: 98 MB file, 144 MB of weights).
+const SLOW_QUANTS: [GgmlDType; 3] = [GgmlDType::Q4_1, GgmlDType::Q5_0, GgmlDType::Q5_1];
+
+/// Build the model weights, re-quantising [`SLOW_QUANTS`] tensors to Q8_0.
+fn load_weights(
+    content: gguf_file::Content,
+    file: &mut std::fs::File,
+    device: &Device,
+) -> candle_core::Result<ModelWeights> {
+    let slow = |t: &gguf_file::TensorInfo| SLOW_QUANTS.contains(&t.ggml_dtype);
+    if !content.tensor_infos.values().any(slow) {
+        return ModelWeights::from_gguf(content, file, device);
+    }
+    let mut tensors = Vec::with_capacity(content.tensor_infos.len());
+    for (name, info) in &content.tensor_infos {
+        let q = content.tensor(file, name, device)?;
+        let q = if slow(info) { QTensor::quantize(&q.dequantize(device)?, GgmlDType::Q8_0)? } else { q };
+        tensors.push((name.as_str(), q));
+    }
+    let metadata: Vec<(&str, &gguf_file::Value)> = content.metadata.iter().map(|(k, v)| (k.as_str(), v)).collect();
+    let refs: Vec<(&str, &QTensor)> = tensors.iter().map(|(k, v)| (*k, v)).collect();
+    let mut buf = Cursor::new(Vec::new());
+    gguf_file::write(&mut buf, &metadata, &refs)?;
+    drop(tensors);
+    buf.set_position(0);
+    let requantised = gguf_file::Content::read(&mut buf)?;
+    ModelWeights::from_gguf(requantised, &mut buf, device)
 }
 
 /// [`ChatBackend`] over an [`EmbeddedModel`]: one generation at a time, on a blocking
