@@ -46,6 +46,9 @@ pub enum LlmError {
     /// The constrained decoder could not finish a valid reply (a bug if it happens).
     #[error("constrained decoding: {0}")]
     Grammar(String),
+    /// A failure replayed from a transcript, with the original message.
+    #[error("{0}")]
+    Recorded(String),
     /// Socket-level failure of the local server.
     #[error("server I/O: {0}")]
     Io(#[from] std::io::Error),

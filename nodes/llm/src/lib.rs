@@ -8,6 +8,10 @@
 //! - [`grammar`] / [`constrain`]: JSON schemas compiled to byte-level matchers and the
 //!   token masks derived from them.
 //! - [`server`]: an OpenAI-compatible server over any backend ([`server::serve`]).
+//! - [`reasoner`]: [`LlmReasoner`], the negotiation `Reasoner` of `v2x-core` answered by a
+//!   model, with prompts from versioned templates ([`prompts`], `nodes/llm/prompts/`),
+//!   reply schemas per decision, validation and [`transcript`]s; [`replay`] reproduces a
+//!   transcript with no model.
 
 pub mod chat;
 pub mod constrain;
@@ -16,11 +20,18 @@ pub mod error;
 pub mod grammar;
 pub mod http;
 pub mod openai;
+pub mod prompts;
+pub mod reasoner;
+pub mod replay;
 pub mod server;
+pub mod transcript;
 
 pub use chat::{ChatBackend, ChatMessage, ChatReply, ChatRequest, FinishReason, Role, Usage};
 pub use embedded::{EmbeddedBackend, EmbeddedModel};
 pub use error::{LlmError, LlmResult};
 pub use grammar::{Grammar, Matcher};
 pub use http::{HttpBackend, HttpConfig, JsonMode};
+pub use reasoner::{LlmReasoner, ReasonerOptions};
+pub use replay::{replay_reasoner, ReplayBackend};
 pub use server::serve;
+pub use transcript::{Decision, Exchange, Transcript, Validation};
