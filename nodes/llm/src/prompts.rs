@@ -321,7 +321,7 @@ mod tests {
             assert!(t.version >= 1, "{}", t.name);
             assert!(!t.system.contains("{{"), "{}: system messages carry no per-request data", t.name);
         }
-        assert_eq!(p.viewpoint.id(), "viewpoint@1");
+        assert_eq!(p.viewpoint.id(), "viewpoint@2");
         assert!(p.rules.starts_with("no vehicle may be omitted"), "{}", p.rules);
     }
 

@@ -153,8 +153,8 @@ async fn scripted_replies_are_validated_and_cycles_renegotiated() {
     assert_eq!((ex[4].round, ex[5].round, ex[6].round), (1, 2, 3));
     assert!(ex[6].prompt.contains("renegotiation round 3") && ex[6].prompt.contains("cycle"), "{}", ex[6].prompt);
     assert!(ex[5].prompt.contains("no usable answer") && ex[5].prompt.contains("zz9"), "{}", ex[5].prompt);
-    assert_eq!((ex[0].subject.as_str(), ex[0].template.as_str()), ("s1", "viewpoint@1"));
-    assert!(ex[0].prompt.contains("You are vehicle s1."), "{}", ex[0].prompt);
+    assert_eq!((ex[0].subject.as_str(), ex[0].template.as_str()), ("s1", "viewpoint@2"));
+    assert!(ex[0].prompt.contains("You are vehicle s1:"), "{}", ex[0].prompt);
     // Each reply schema limits every pair to its own two vehicles.
     let schema = backend.seen.lock().unwrap()[0].json_schema.clone().unwrap();
     let (a, b) = &pairs[0];
@@ -279,6 +279,9 @@ async fn four_vehicle_negotiation_through_llm_serve_replays_exactly() {
         d.fallback
     );
 
+    for e in ex.iter().filter(|e| e.decision == Decision::GlobalOrder).take(3) {
+        eprintln!("global order round {}: {:?}", e.round, e.reply);
+    }
     // Through a file, as an experiment would keep it, then replayed with no model.
     let file = std::env::temp_dir().join(format!("v2x-llm-transcript-{}.jsonl", std::process::id()));
     write_jsonl(&file, &ex).unwrap();

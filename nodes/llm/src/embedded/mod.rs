@@ -7,8 +7,9 @@
 //! validates; if `max_tokens` runs out first, the document is closed with the shortest
 //! valid completion ([`crate::grammar::Matcher::completion`]).
 //!
-//! The key/value cache after a conversation's system message is kept (a few entries), so
-//! repeated decisions with the same system prompt only pay for the user message.
+//! Prompt prefixes are cached: the key/value state after a conversation's system message
+//! and after the prefix it shares with the previous prompt are kept (a few entries), so
+//! repeated decisions with the same system prompt only pay for what differs.
 //!
 //! Threads: candle's CPU pool is sized once per process from `CANDLE_NUM_THREADS` (else
 //! `RAYON_NUM_THREADS`, else the physical cores). On a machine shared with other work, one
@@ -60,8 +61,9 @@ pub fn set_threads_before_start(threads: Option<usize>) {
 const PREFILL_CHUNK: usize = 256;
 /// System blocks shorter than this are not worth a cache entry.
 const MIN_CACHED_PREFIX: usize = 16;
-/// Cached system-prompt states kept (least recently used dropped).
-const MAX_CACHED_PREFIXES: usize = 4;
+/// Cached prompt-prefix states kept (least recently used dropped); each costs about
+/// 46 kB per token for SmolLM2-135M.
+const MAX_CACHED_PREFIXES: usize = 6;
 
 /// The model path: `$V2X_LLM_MODEL_PATH`, else `.cache/models/<file>` under the current
 /// directory if it exists there, else under this source tree's repository root.
@@ -100,6 +102,18 @@ struct CachedPrefix {
     weights: ModelWeights,
 }
 
+/// Model states after prompt prefixes, least recently used first.
+#[derive(Default)]
+struct PrefixCache {
+    entries: Vec<CachedPrefix>,
+    /// The previous prompt, to find the prefix consecutive prompts share.
+    last_prompt: Vec<u32>,
+}
+
+fn poisoned() -> LlmError {
+    LlmError::Inference("prefix cache lock poisoned".to_owned())
+}
+
 /// A loaded GGUF model with its tokenizer; [`EmbeddedModel::generate`] is blocking.
 pub struct EmbeddedModel {
     name: String,
@@ -107,7 +121,7 @@ pub struct EmbeddedModel {
     tokenizer: GgufTokenizer,
     trie: TokenTrie,
     max_context: usize,
-    prefixes: Mutex<Vec<CachedPrefix>>,
+    cache: Mutex<PrefixCache>,
     device: Device,
 }
 
@@ -143,7 +157,7 @@ impl EmbeddedModel {
             tokenizer,
             trie,
             max_context: context,
-            prefixes: Mutex::new(Vec::new()),
+            cache: Mutex::new(PrefixCache::default()),
             device,
         })
     }
@@ -188,8 +202,7 @@ impl EmbeddedModel {
             )));
         }
         let t0 = Instant::now();
-        let (mut weights, start, cached) = self.start_state(&ids, system_len)?;
-        let mut logits = self.forward(&mut weights, &ids[start..], start)?;
+        let (mut weights, mut logits, cached) = self.prefill(&ids, system_len)?;
         let prefill = t0.elapsed();
 
         let t1 = Instant::now();
@@ -266,38 +279,49 @@ impl EmbeddedModel {
         })
     }
 
-    /// Model state to continue from and its position: a cached system-prompt state when
-    /// one matches, else a fresh state (after caching this prompt's system block, if long
-    /// enough). The third value is the number of prompt tokens served from the cache.
-    fn start_state(&self, ids: &[u32], system_len: usize) -> LlmResult<(ModelWeights, usize, usize)> {
-        let poisoned = |_| LlmError::Inference("prefix cache lock poisoned".to_owned());
-        {
-            let mut cache = self.prefixes.lock().map_err(poisoned)?;
+    /// Feed the prompt `ids`, starting from its longest cached prefix; returns the state,
+    /// the last logits and the number of prompt tokens served from the cache. The states
+    /// after the system block and after the prefix shared with the previous prompt are
+    /// cached on the way (the next decision of the same kind usually shares that prefix).
+    fn prefill(&self, ids: &[u32], system_len: usize) -> LlmResult<(ModelWeights, Vec<f32>, usize)> {
+        let (mut weights, start, cuts) = {
+            let mut cache = self.cache.lock().map_err(|_| poisoned())?;
             let hit = cache
+                .entries
                 .iter()
                 .enumerate()
                 .filter(|(_, c)| c.tokens.len() < ids.len() && ids.starts_with(&c.tokens))
                 .max_by_key(|(_, c)| c.tokens.len())
                 .map(|(i, _)| i);
-            if let Some(i) = hit {
-                let entry = cache.remove(i);
-                let n = entry.tokens.len();
-                let state = (entry.weights.clone(), n, n);
-                cache.push(entry);
-                return Ok(state);
+            let (weights, start) = match hit {
+                Some(i) => {
+                    let entry = cache.entries.remove(i);
+                    let state = (entry.weights.clone(), entry.tokens.len());
+                    cache.entries.push(entry);
+                    state
+                }
+                None => (self.weights.clone(), 0),
+            };
+            let shared = cache.last_prompt.iter().zip(ids).take_while(|(a, b)| a == b).count();
+            cache.last_prompt = ids.to_vec();
+            let mut cuts: Vec<usize> =
+                [system_len, shared].into_iter().filter(|&c| c >= start + MIN_CACHED_PREFIX && c < ids.len()).collect();
+            cuts.sort_unstable();
+            cuts.dedup();
+            (weights, start, cuts)
+        };
+        let mut pos = start;
+        for cut in cuts {
+            self.forward(&mut weights, &ids[pos..cut], pos)?;
+            pos = cut;
+            let mut cache = self.cache.lock().map_err(|_| poisoned())?;
+            if cache.entries.len() >= MAX_CACHED_PREFIXES {
+                cache.entries.remove(0);
             }
+            cache.entries.push(CachedPrefix { tokens: ids[..cut].to_vec(), weights: weights.clone() });
         }
-        let mut weights = self.weights.clone();
-        if system_len < MIN_CACHED_PREFIX || system_len >= ids.len() {
-            return Ok((weights, 0, 0));
-        }
-        self.forward(&mut weights, &ids[..system_len], 0)?;
-        let mut cache = self.prefixes.lock().map_err(poisoned)?;
-        if cache.len() >= MAX_CACHED_PREFIXES {
-            cache.remove(0);
-        }
-        cache.push(CachedPrefix { tokens: ids[..system_len].to_vec(), weights: weights.clone() });
-        Ok((weights, system_len, 0))
+        let logits = self.forward(&mut weights, &ids[pos..], pos)?;
+        Ok((weights, logits, start))
     }
 
     /// Feed `tokens` at position `pos`; the logits of the last one.
