@@ -13,6 +13,10 @@
 //!   `uniqueItems` needs `items` to be an `enum`/`const`/`boolean` (at most 128 values) and
 //!   then yields, with `minItems = maxItems = n`, a permutation of the `n` values;
 //!   without `maxItems` at most [`DEFAULT_MAX_ITEMS`] items are generated;
+//! - extension `"x-after": {"b": ["a", ...], ...}` on such a unique array of string enums:
+//!   an item may only follow all of its listed predecessors (a precedence order; it must
+//!   be acyclic). [`strip_extensions`] removes `x-` keywords before a schema goes to a
+//!   server that does not know them; [`Grammar::validate`] still checks them;
 //! - `{"type":"string","minLength":a,"maxLength":b}` (no `pattern`/`format`; without
 //!   `maxLength` at most [`DEFAULT_MAX_STRING`] characters are generated);
 //! - `{"type":"integer","minimum":a,"maximum":b}` (a range of at most 1024 values is
@@ -69,8 +73,9 @@ struct Part {
 #[derive(Debug, Clone)]
 enum Node {
     Object { parts: Vec<Part>, close: Vec<u8>, additional: bool },
-    /// `max` bounds generation; `limit` is the schema's own `maxItems`, if any.
-    Array { item: NodeId, min: u32, max: u32, limit: Option<u32>, unique: bool },
+    /// `max` bounds generation; `limit` is the schema's own `maxItems`, if any;
+    /// `after[i]` is the mask of items that must precede item `i` (`x-after`).
+    Array { item: NodeId, min: u32, max: u32, limit: Option<u32>, unique: bool, after: Vec<u128> },
     Literal { trie: u32, values: Vec<Value> },
     String { min: u32, max: u32, limit: Option<u32> },
     Integer { min: Option<i64>, max: Option<i64> },
@@ -215,7 +220,7 @@ impl Grammar {
         };
         let known: &[&str] = &[
             "type", "enum", "const", "properties", "required", "additionalProperties", "items", "minItems",
-            "maxItems", "uniqueItems", "minLength", "maxLength", "minimum", "maximum",
+            "maxItems", "uniqueItems", "minLength", "maxLength", "minimum", "maximum", "x-after",
         ];
         if let Some(k) = obj.keys().find(|k| !known.contains(&k.as_str()) && !ANNOTATIONS.contains(&k.as_str())) {
             return Err(LlmError::unsupported(path, format!("keyword {k:?} is not supported")));
@@ -348,7 +353,50 @@ impl Grammar {
         if min > max {
             return Err(LlmError::unsupported(path, "minItems > maxItems"));
         }
-        Ok(self.push(Node::Array { item, min, max, limit, unique }))
+        let after = match obj.get("x-after") {
+            None => Vec::new(),
+            Some(spec) if unique => self.precedence(item, spec, path)?,
+            Some(_) => return Err(LlmError::unsupported(path, "x-after needs uniqueItems")),
+        };
+        Ok(self.push(Node::Array { item, min, max, limit, unique, after }))
+    }
+
+    /// The predecessor masks of an `x-after` map over the string values of enum `item`.
+    fn precedence(&self, item: NodeId, spec: &Value, path: &str) -> LlmResult<Vec<u128>> {
+        let Node::Literal { values, .. } = &self.nodes[item as usize] else {
+            return Err(LlmError::unsupported(path, "x-after needs enum items"));
+        };
+        let index = |id: &str| {
+            values
+                .iter()
+                .position(|v| v.as_str() == Some(id))
+                .ok_or_else(|| LlmError::unsupported(path, format!("x-after names {id:?}, which is not an item")))
+        };
+        let Value::Object(map) = spec else {
+            return Err(LlmError::unsupported(path, "x-after must map items to lists of items"));
+        };
+        let mut after = vec![0u128; values.len()];
+        for (later, earlier) in map {
+            let i = index(later)?;
+            let Value::Array(earlier) = earlier else {
+                return Err(LlmError::unsupported(path, format!("x-after of {later:?} must be a list")));
+            };
+            for e in earlier {
+                let e = e.as_str().ok_or_else(|| LlmError::unsupported(path, "x-after lists item strings"))?;
+                after[i] |= 1u128 << index(e)?;
+            }
+        }
+        // Acyclic: repeatedly take the items whose predecessors are all taken.
+        let all: u128 = if values.len() == 128 { u128::MAX } else { (1u128 << values.len()) - 1 };
+        let mut done = 0u128;
+        while done != all {
+            let ready = (0..values.len()).filter(|&i| done & (1 << i) == 0 && after[i] & !done == 0).fold(0u128, |m, i| m | 1 << i);
+            if ready == 0 {
+                return Err(LlmError::unsupported(path, "x-after has a cycle"));
+            }
+            done |= ready;
+        }
+        Ok(after)
     }
 
     fn start(&self, node: NodeId, used: u128) -> Frame {
@@ -381,7 +429,7 @@ impl Grammar {
                 }
                 Ok(())
             }
-            Node::Array { item, min, limit, unique, .. } => {
+            Node::Array { item, min, limit, unique, after, .. } => {
                 let Value::Array(a) = v else { return Err(format!("{path}: expected an array")) };
                 let n = a.len() as u64;
                 if n < u64::from(*min) || limit.is_some_and(|m| n > u64::from(m)) {
@@ -392,6 +440,14 @@ impl Grammar {
                     self.validate_node(*item, x, &format!("{path}[{i}]"))?;
                     if *unique && a[..i].contains(x) {
                         return Err(format!("{path}[{i}]: duplicate item {x}"));
+                    }
+                }
+                if let (false, Node::Literal { values, .. }) = (after.is_empty(), &self.nodes[*item as usize]) {
+                    for (i, x) in a.iter().enumerate() {
+                        let k = values.iter().position(|v| v == x).unwrap_or_default();
+                        if let Some(e) = (0..values.len()).find(|&e| after[k] & (1 << e) != 0 && !a[..i].contains(&values[e])) {
+                            return Err(format!("{path}[{i}]: {x} must come after {}", values[e]));
+                        }
                     }
                 }
                 Ok(())
@@ -433,6 +489,17 @@ impl Grammar {
                 Ok(())
             }
         }
+    }
+}
+
+/// A copy of `schema` without the `x-` extension keywords (for remote servers).
+pub fn strip_extensions(schema: &Value) -> Value {
+    match schema {
+        Value::Object(o) => Value::Object(
+            o.iter().filter(|(k, _)| !k.starts_with("x-")).map(|(k, v)| (k.clone(), strip_extensions(v))).collect(),
+        ),
+        Value::Array(a) => Value::Array(a.iter().map(strip_extensions).collect()),
+        other => other.clone(),
     }
 }
 
@@ -636,11 +703,14 @@ impl Frame {
                 }
             }
             Frame::Array { node, count, used, phase } => {
-                let Node::Array { item, min, max, unique, .. } = &g.nodes[*node as usize] else { unreachable!() };
+                let Node::Array { item, min, max, unique, after, .. } = &g.nodes[*node as usize] else { unreachable!() };
+                // Items not available now: used ones, and those still waiting for a predecessor.
+                let waiting = after.iter().enumerate().filter(|(_, m)| *m & !*used != 0).fold(0u128, |m, (i, _)| m | 1 << i);
+                let excluded = *used | waiting;
                 let item_live = || {
                     !*unique || {
                         let Node::Literal { trie, .. } = &g.nodes[*item as usize] else { unreachable!() };
-                        g.tries[*trie as usize].live(0, *used)
+                        g.tries[*trie as usize].live(0, excluded)
                     }
                 };
                 match *phase {
@@ -651,7 +721,7 @@ impl Frame {
                     Seq::First if b == b']' && *min == 0 => Step::Done(None),
                     Seq::First | Seq::Next if *count < *max => {
                         *phase = Seq::Child;
-                        Step::Push(g.start(*item, *used))
+                        Step::Push(g.start(*item, excluded))
                     }
                     Seq::After if b == b',' && *count < *max && item_live() => {
                         *phase = Seq::Next;
@@ -1004,6 +1074,32 @@ mod tests {
         assert!(!g.matches(r#"{"order":["veh1","veh1","veh2"]}"#));
         assert!(!g.matches(r#"{"order":["veh1","veh2"]}"#));
         assert!(g.matches(r#"{"order":["veh3","veh1","veh2"]}"#));
+    }
+
+    #[test]
+    fn x_after_orders_the_permutation() {
+        let mut schema = order_schema(4);
+        schema["properties"]["order"]["x-after"] = json!({"veh2": ["veh4"], "veh3": ["veh2", "veh1"]});
+        let g = Grammar::from_schema(&schema).unwrap();
+        for seed in 0..100u64 {
+            let mut rng = StdRng::seed_from_u64(seed);
+            let text = random_document(&g, &mut rng, 200);
+            let v: Value = serde_json::from_str(&text).unwrap();
+            g.validate(&v).unwrap();
+            let pos = |id: &str| v["order"].as_array().unwrap().iter().position(|x| x == id).unwrap();
+            assert!(pos("veh4") < pos("veh2") && pos("veh2") < pos("veh3") && pos("veh1") < pos("veh3"), "{text}");
+        }
+        let mut m = g.matcher();
+        assert!(m.advance_bytes(br#"{"order":["#));
+        assert!(!m.accepts(br#""veh2""#) && !m.accepts(br#""veh3""#) && m.accepts(br#""veh4","veh2""#));
+        let e = g.validate(&json!({"order": ["veh2", "veh4", "veh1", "veh3"]})).unwrap_err();
+        assert!(e.contains("\"veh2\" must come after \"veh4\""), "{e}");
+        schema["properties"]["order"]["x-after"] = json!({"veh1": ["veh2"], "veh2": ["veh1"]});
+        assert!(Grammar::from_schema(&schema).unwrap_err().to_string().contains("cycle"));
+        schema["properties"]["order"]["x-after"] = json!({"veh9": ["veh1"]});
+        assert!(Grammar::from_schema(&schema).unwrap_err().to_string().contains("veh9"));
+        let stripped = strip_extensions(&json!({"a": {"x-after": {}, "b": [{"x-y": 1, "c": 2}]}}));
+        assert_eq!(stripped, json!({"a": {"b": [{"c": 2}]}}));
     }
 
     #[test]

@@ -7,7 +7,9 @@
 //! - A request with a schema is sent with `response_format: {"type":"json_schema",...}`.
 //!   If the server rejects that (HTTP 400/422), the request is repeated once with
 //!   `{"type":"json_object"}` and the schema spelled out in the system prompt; when that
-//!   works, later requests go straight to `json_object`.
+//!   works, later requests go straight to `json_object`. Extension keywords (`x-...`,
+//!   see [`crate::grammar`]) are removed from the schema before it is sent, unless
+//!   [`HttpConfig::schema_extensions`] says the server is `v2x llm-serve`.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -18,6 +20,7 @@ use serde_json::Value;
 use crate::chat::{ChatBackend, ChatMessage, ChatReply, ChatRequest, FinishReason, Role, Usage};
 use crate::embedded::DEFAULT_MODEL_NAME;
 use crate::error::{LlmError, LlmResult};
+use crate::grammar::strip_extensions;
 use crate::openai::{JsonSchemaFormat, ResponseFormat, WireContent, WireMessage, WireRequest, WireResponse};
 
 /// Base URL when none is configured: `v2x llm-serve` on its default port.
@@ -65,6 +68,9 @@ pub struct HttpConfig {
     /// Wait before the first retry; doubles on each further one.
     pub backoff: Duration,
     pub json_mode: JsonMode,
+    /// Send the `x-` schema extensions (only `v2x llm-serve` understands them; other
+    /// servers may reject unknown keywords, so they are stripped unless this is set).
+    pub schema_extensions: bool,
 }
 
 impl HttpConfig {
@@ -79,6 +85,7 @@ impl HttpConfig {
             max_retries: 2,
             backoff: Duration::from_millis(250),
             json_mode: JsonMode::Schema,
+            schema_extensions: false,
         }
     }
 
@@ -90,12 +97,21 @@ impl HttpConfig {
     /// Settings from a variable lookup: `V2X_LLM_BASE_URL` (default [`DEFAULT_BASE_URL`]),
     /// `V2X_LLM_MODEL` (default the embedded model's name), `V2X_LLM_API_KEY` or else
     /// `OPENAI_API_KEY`, `V2X_LLM_TIMEOUT_S` (per attempt, default 60),
-    /// `V2X_LLM_RETRIES` (default 2), `V2X_LLM_JSON_MODE` (`schema`|`object`|`prompt`).
+    /// `V2X_LLM_RETRIES` (default 2), `V2X_LLM_JSON_MODE` (`schema`|`object`|`prompt`),
+    /// `V2X_LLM_SCHEMA_EXTENSIONS` (`1`/`0`; default 1 only when the base URL is the
+    /// default, i.e. `v2x llm-serve`).
     pub fn from_lookup(get: impl Fn(&str) -> Option<String>) -> LlmResult<Self> {
+        let base = get("V2X_LLM_BASE_URL");
         let mut c = Self::new(
-            get("V2X_LLM_BASE_URL").unwrap_or_else(|| DEFAULT_BASE_URL.to_owned()),
+            base.clone().unwrap_or_else(|| DEFAULT_BASE_URL.to_owned()),
             get("V2X_LLM_MODEL").unwrap_or_else(|| DEFAULT_MODEL_NAME.to_owned()),
         );
+        c.schema_extensions = match get("V2X_LLM_SCHEMA_EXTENSIONS").as_deref() {
+            None => base.is_none(),
+            Some("1" | "true") => true,
+            Some("0" | "false") => false,
+            Some(v) => return Err(LlmError::Config(format!("V2X_LLM_SCHEMA_EXTENSIONS={v:?}: expected 1 or 0"))),
+        };
         c.api_key = get("V2X_LLM_API_KEY").or_else(|| get("OPENAI_API_KEY"));
         if let Some(t) = get("V2X_LLM_TIMEOUT_S") {
             let secs: f64 = t.parse().map_err(|_| LlmError::Config(format!("V2X_LLM_TIMEOUT_S={t:?} is not a number")))?;
@@ -137,6 +153,12 @@ impl HttpConfig {
     #[must_use]
     pub fn backoff(mut self, d: Duration) -> Self {
         self.backoff = d;
+        self
+    }
+
+    #[must_use]
+    pub fn schema_extensions(mut self, keep: bool) -> Self {
+        self.schema_extensions = keep;
         self
     }
 
@@ -191,7 +213,8 @@ impl HttpBackend {
     /// The request body for `req` under `mode`.
     fn body(&self, req: &ChatRequest, mode: JsonMode) -> WireRequest {
         let mut messages = req.messages.clone();
-        let response_format = match (&req.json_schema, mode) {
+        let schema = req.json_schema.as_ref().map(|s| if self.config.schema_extensions { s.clone() } else { strip_extensions(s) });
+        let response_format = match (&schema, mode) {
             (None, _) => None,
             (Some(schema), JsonMode::Schema) => Some(ResponseFormat::JsonSchema {
                 json_schema: JsonSchemaFormat {
@@ -402,9 +425,11 @@ mod tests {
         assert_eq!(c.timeout, Duration::from_millis(2500));
         assert_eq!(c.max_retries, 4);
         assert_eq!(c.json_mode, JsonMode::Object);
+        assert!(!c.schema_extensions, "another server: extensions stripped");
         let d = HttpConfig::from_lookup(|_| None).unwrap();
         assert_eq!((d.base_url.as_str(), d.model.as_str()), (DEFAULT_BASE_URL, DEFAULT_MODEL_NAME));
         assert!(d.api_key.is_none());
+        assert!(d.schema_extensions, "the default server is v2x llm-serve");
     }
 
     #[test]
@@ -431,9 +456,10 @@ mod tests {
     #[test]
     fn schema_goes_to_response_format_or_prompt() {
         let b = HttpBackend::new(HttpConfig::new("http://127.0.0.1:1/v1", "m")).unwrap();
-        let schema = serde_json::json!({"type": "object", "properties": {"a": {"type": "boolean"}}, "required": ["a"]});
+        let schema = serde_json::json!({"type": "object", "properties": {"a": {"type": "boolean", "x-note": 1}}, "required": ["a"]});
         let req = ChatRequest::new(vec![ChatMessage::system("sys"), ChatMessage::user("q")]).with_schema("answer", schema);
         let s = serde_json::to_value(b.body(&req, JsonMode::Schema)).unwrap();
+        assert!(s["response_format"]["json_schema"]["schema"]["properties"]["a"].get("x-note").is_none(), "extensions stripped");
         assert_eq!(s["response_format"]["type"], "json_schema");
         assert_eq!(s["response_format"]["json_schema"]["name"], "answer");
         assert_eq!(s["messages"][0]["content"], "sys");

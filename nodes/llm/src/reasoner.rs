@@ -4,7 +4,8 @@
 //! ([`crate::prompts`]) and sent with a reply JSON schema built from the request: per-pair
 //! decisions are objects with one key per pair (`"a vs b"`) whose value is an enum of the
 //! two ids; classes are enums of `exact`/`basic`/`none`; the global order is an array of
-//! exactly the vehicles in play, each once. The reply is parsed and validated against that
+//! exactly the vehicles in play, each once, after its fixed predecessors (leaders, zone
+//! holders, the kept intra-group priorities: `x-after`, enforced by the embedded decoder). The reply is parsed and validated against that
 //! schema (so unknown or missing vehicles are refused) and converted to the reply type.
 //!
 //! A call that times out, fails over HTTP, passes the deadline, or returns an empty,
@@ -313,9 +314,25 @@ impl Reasoner for LlmReasoner {
         }
         let ids: Vec<&str> = members.iter().map(|(id, _)| *id).collect();
         let n = ids.len();
+        // Predecessors the order must respect: the physical precedences and every kept
+        // intra-group priority. The embedded backend enforces them while decoding (the
+        // `x-after` extension); remote servers get them in the prompt and validation.
+        let mut after: Map<String, Value> = Map::new();
+        let kept = req.groups.iter().flat_map(|g| g.order.windows(2)).filter(|w| {
+            !req.waived.iter().any(|d| d.first == w[0] && d.second == w[1])
+        });
+        let edges = req.required.iter().map(|p| (p.first.as_str(), p.second.as_str())).chain(kept.map(|w| (w[0].as_str(), w[1].as_str())));
+        for (first, second) in edges {
+            let list = after.entry(second.to_owned()).or_insert_with(|| Value::Array(Vec::new()));
+            if let Value::Array(l) = list {
+                if !l.iter().any(|x| x == first) {
+                    l.push(Value::from(first));
+                }
+            }
+        }
         let schema = object_schema(vec![(
             "order".to_owned(),
-            json!({"type": "array", "items": {"enum": ids}, "minItems": n, "maxItems": n, "uniqueItems": true}),
+            json!({"type": "array", "items": {"enum": ids}, "minItems": n, "maxItems": n, "uniqueItems": true, "x-after": after}),
         )]);
         let ask = Ask {
             decision: Decision::GlobalOrder,

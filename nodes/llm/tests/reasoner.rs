@@ -258,14 +258,17 @@ async fn start_llm_serve() -> Option<(Server, String)> {
 async fn four_vehicle_negotiation_through_llm_serve_replays_exactly() {
     let Some((_server, base)) = start_llm_serve().await else { return };
     let (situation, groups) = scene();
-    let http = HttpBackend::new(HttpConfig::new(base, "smollm2-135m-instruct").timeout(Duration::from_secs(120))).unwrap();
+    let config = HttpConfig::new(base, "smollm2-135m-instruct").timeout(Duration::from_secs(120)).schema_extensions(true);
+    let http = HttpBackend::new(config).unwrap();
     let r = LlmReasoner::new(Arc::new(http), Prompts::builtin().unwrap(), ReasonerOptions::default());
     let opts = DecisionOptions::default();
     let d = decide(Mode::Iign, &r, &situation, &groups, &opts).await.unwrap();
     assert_valid_order(&d, &situation);
     let ex = r.transcript().exchanges();
     assert!(ex.len() >= 5, "3 viewpoints, classification, resolution, global order: {}", ex.len());
-    // Constrained decoding: every reply the model gave is valid JSON of its schema.
+    // Constrained decoding: every reply the model gave is valid JSON of its schema, and
+    // the global order keeps every precedence (x-after), so one round suffices.
+    assert_eq!(d.global.as_ref().unwrap().rounds, 1, "{:?}", d.global);
     for e in &ex {
         assert_eq!(e.validation, Validation::Valid, "{e:?}");
         assert!(e.prompt_tokens > 0 && e.completion_tokens > 0 && e.latency_s > 0.0, "{e:?}");
@@ -279,9 +282,6 @@ async fn four_vehicle_negotiation_through_llm_serve_replays_exactly() {
         d.fallback
     );
 
-    for e in ex.iter().filter(|e| e.decision == Decision::GlobalOrder).take(3) {
-        eprintln!("global order round {}: {:?}", e.round, e.reply);
-    }
     // Through a file, as an experiment would keep it, then replayed with no model.
     let file = std::env::temp_dir().join(format!("v2x-llm-transcript-{}.jsonl", std::process::id()));
     write_jsonl(&file, &ex).unwrap();
