@@ -24,6 +24,7 @@ use v2x_core::negotiation::{
 };
 
 use crate::chat::{ChatBackend, ChatMessage, ChatRequest};
+use crate::error::LlmResult;
 use crate::grammar::Grammar;
 use crate::prompts::{self, pair_key, Prompts, Template};
 use crate::transcript::{Decision, Exchange, Transcript, Validation};
@@ -107,6 +108,24 @@ impl LlmReasoner {
     pub fn new(backend: Arc<dyn ChatBackend>, prompts: Prompts, options: ReasonerOptions) -> Self {
         let name = format!("llm:{}", backend.model());
         Self { name, backend, prompts, options, transcript: Transcript::new(), deadline: Mutex::new(None) }
+    }
+
+    /// The embedded model ([`crate::embedded::default_model_path`]) with the templates
+    /// of [`Prompts::from_env`] and default options: `--reasoner embedded`.
+    pub fn embedded() -> LlmResult<Self> {
+        let backend = crate::embedded::EmbeddedBackend::from_env()?;
+        Ok(Self::new(Arc::new(backend), Prompts::from_env()?, ReasonerOptions::default()))
+    }
+
+    /// An OpenAI-compatible server configured from the environment
+    /// ([`crate::http::HttpConfig::from_env`]): `--reasoner openai`. The call timeout
+    /// covers the backend's own retries.
+    pub fn openai() -> LlmResult<Self> {
+        let config = crate::http::HttpConfig::from_env()?;
+        let per_call = config.timeout * (config.max_retries + 1) + Duration::from_secs(10);
+        let options = ReasonerOptions { call_timeout: per_call, ..ReasonerOptions::default() };
+        let backend = crate::http::HttpBackend::new(config)?;
+        Ok(Self::new(Arc::new(backend), Prompts::from_env()?, options))
     }
 
     /// Record into `transcript` (e.g. one with a listener) instead of a private one.

@@ -94,7 +94,8 @@ impl ChatBackend for ReplayBackend {
 }
 
 /// A reasoner named `replay` that reproduces `exchanges` with the given templates (use
-/// the ones of the recorded run).
+/// the ones of the recorded run): `--reasoner replay` is
+/// `replay_reasoner(read_jsonl(path)?, Prompts::from_env()?)`.
 pub fn replay_reasoner(exchanges: Vec<Exchange>, prompts: Prompts) -> LlmReasoner {
     LlmReasoner::new(Arc::new(ReplayBackend::new(exchanges)), prompts, ReasonerOptions::default()).with_name("replay")
 }

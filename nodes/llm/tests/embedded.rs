@@ -1,15 +1,17 @@
 //! The embedded model end to end: tokenizer, constrained generation, and
 //! `/v1/chat/completions` served over it and used through the HTTP backend.
 //!
-//! Needs the model file (`launch_scripts/fetch_model.sh`); without it the test says so
-//! and passes without checking anything. One test function on purpose: it sets the
+//! Needs the model file (`launch_scripts/fetch_model.sh`) and an optimised build
+//! (`--release`); otherwise the test says why on stderr and checks nothing. One test function on purpose: it sets the
 //! inference thread count before candle starts, with no other test thread alive.
+
+mod common;
 
 use std::sync::Arc;
 use std::time::Duration;
 
 use serde_json::{json, Value};
-use v2x_llm::embedded::{default_model_path, set_threads_before_start, EmbeddedBackend};
+use v2x_llm::embedded::{set_threads_before_start, EmbeddedBackend};
 use v2x_llm::server::serve_listener;
 use v2x_llm::{ChatBackend, ChatMessage, ChatRequest, FinishReason, Grammar, HttpBackend, HttpConfig, LlmError};
 
@@ -159,11 +161,7 @@ async fn check_server_over_http(backend: EmbeddedBackend) {
 
 #[test]
 fn embedded_model_end_to_end() {
-    let path = default_model_path();
-    if !path.exists() {
-        eprintln!("SKIPPED: model file {} is absent; run launch_scripts/fetch_model.sh", path.display());
-        return;
-    }
+    let Some(path) = common::model_for_tests() else { return };
     set_threads_before_start(None);
     let backend = EmbeddedBackend::load(&path).unwrap();
     check_tokenizer(&backend);

@@ -3,6 +3,8 @@
 //! deadline, and a 4-vehicle I&IGN negotiation through `v2x-llm-serve` with the embedded
 //! model whose transcript replays to the same decision.
 
+mod common;
+
 use std::collections::VecDeque;
 use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
@@ -231,11 +233,7 @@ impl Drop for Server {
 }
 
 async fn start_llm_serve() -> Option<(Server, String)> {
-    let path = v2x_llm::embedded::default_model_path();
-    if !path.exists() {
-        eprintln!("SKIPPED: model file {} is absent; run launch_scripts/fetch_model.sh", path.display());
-        return None;
-    }
+    let path = common::model_for_tests()?;
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let child = Command::new(env!("CARGO_BIN_EXE_v2x-llm-serve"))
         .args(["--addr", &format!("127.0.0.1:{port}"), "--threads", "1", "--model"])
