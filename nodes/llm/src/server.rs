@@ -205,7 +205,7 @@ mod tests {
             (json!({"messages": [{"role": "tool", "content": "q"}]}), "tool"),
             (json!({"messages": [{"role": "user", "content": [{"type": "image_url"}]}]}), "image_url"),
         ] {
-            let e = to_chat_request(wire(v)).err().expect("refused");
+            let e = to_chat_request(wire(v)).expect_err("refused");
             assert_eq!(e.status, StatusCode::BAD_REQUEST);
             assert!(e.message.contains(needle), "{}", e.message);
         }

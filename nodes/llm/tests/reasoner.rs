@@ -132,7 +132,7 @@ async fn scripted_replies_are_validated_and_cycles_renegotiated() {
     let backend = Arc::new(Scripted::new(&script.iter().map(String::as_str).collect::<Vec<_>>()));
     let r = reasoner(backend.clone());
     let opts = DecisionOptions::default();
-    let d = decide(Mode::Ign, &r, &situation.restrict(&members), &[members.clone()], &opts).await.unwrap();
+    let d = decide(Mode::Ign, &r, &situation.restrict(&members), std::slice::from_ref(&members), &opts).await.unwrap();
     let intra = &d.intra[0];
     assert!(!intra.fallback, "{intra:?}");
     assert_eq!(intra.rounds, 3, "unknown id and cycle cost two renegotiations");
@@ -164,7 +164,7 @@ async fn scripted_replies_are_validated_and_cycles_renegotiated() {
 
     // The transcript replays to the same decision, with no model.
     let replay = replay_reasoner(ex.clone(), Prompts::builtin().unwrap());
-    let again = decide(Mode::Ign, &replay, &situation.restrict(&members), &[members.clone()], &opts).await.unwrap();
+    let again = decide(Mode::Ign, &replay, &situation.restrict(&members), std::slice::from_ref(&members), &opts).await.unwrap();
     assert_eq!(again, d);
 }
 
