@@ -199,15 +199,23 @@ fn angle_diff(a: f64, b: f64) -> f64 {
 
 fn shared_sections(a: &Polyline, b: &Polyline, opts: &ConflictOptions, tolerance: f64) -> Vec<SharedSection> {
     let n = (a.length() / opts.sample_step).ceil() as usize;
+    // Samples outside b's bounding box (grown by the tolerance) cannot be on b.
+    let (lo, hi) = b.points().iter().fold((Point::repeat(f64::INFINITY), Point::repeat(f64::NEG_INFINITY)), |(lo, hi), p| {
+        (lo.inf(p), hi.sup(p))
+    });
+    let near_box = |p: &Point| {
+        p.x >= lo.x - tolerance && p.x <= hi.x + tolerance && p.y >= lo.y - tolerance && p.y <= hi.y + tolerance
+    };
     let mut runs: Vec<(f64, f64)> = Vec::new();
     let mut start: Option<f64> = None;
     let mut last = 0.0;
     for i in 0..=n {
         let s = (i as f64 * opts.sample_step).min(a.length());
         let p = a.point_at(s);
-        let pr = b.project(&p);
-        let on = pr.distance <= tolerance
-            && angle_diff(pr.heading, a.heading_at(s)) <= opts.heading_tolerance;
+        let on = near_box(&p) && {
+            let pr = b.project(&p);
+            pr.distance <= tolerance && angle_diff(pr.heading, a.heading_at(s)) <= opts.heading_tolerance
+        };
         match (on, start) {
             (true, None) => start = Some(s),
             (false, Some(s0)) => {
