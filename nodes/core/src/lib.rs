@@ -9,6 +9,12 @@
 //! [`cumulative::cumulative_influence`] (Eq. 3) ->
 //! [`motif::motif_adjacency`] (Eq. 4) -> [`grouping::divide_groups`].
 //!
+//! Negotiation and planning (Sections III-B, III-C; `docs/NEGOTIATION.md`):
+//! routes ([`map`]) -> [`conflict::ConflictMap`] -> [`conflict::Situation`] ->
+//! [`negotiation::negotiate_group`] (V2V) -> [`negotiation::negotiate_global`] (V2I) ->
+//! [`planner::plan`]; [`modes::decide`] runs IVD, IGN or I&IGN in one call, over any
+//! [`negotiation::Reasoner`].
+//!
 //! Matrix convention everywhere: row `i` is the influencing vehicle, column `j`
 //! the influenced one.
 

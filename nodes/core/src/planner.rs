@@ -4,7 +4,7 @@
 //!
 //! # Model
 //! Vehicles move along their paths as point masses on a time grid of step `dt`
-//! ([`kinematics::step`]). Vehicles are planned one after the other in the pass order;
+//! ([`kinematics::step`](crate::kinematics::step)). Vehicles are planned one after the other in the pass order;
 //! a vehicle's plan is the forward simulation of one state-feedback rule, so that the
 //! plan computed at the next step from the state this step produced is the same plan:
 //! a schedule stays valid while it is carried out.

@@ -6,7 +6,7 @@
 //!   wants to go first unless `b` arrives more than `margin` earlier: `a` first iff
 //!   `t_a <= t_b + margin` (and symmetrically for `b`). A third vehicle is neutral:
 //!   the earlier arrival first, ties by id.
-//! * **Classification**: [`classify_votes`](super::intra::classify_votes) (unanimous =
+//! * **Classification**: [`classify_votes`] (unanimous =
 //!   exact, strict majority = basic, else none).
 //! * **Divergence resolution**: among the orders of the group that keep the agreed
 //!   pairs and the physical precedences, the one with the least total delay as the
