@@ -104,12 +104,14 @@ fn draw_fig4(summary: &Summary, path: &Path) -> DrawResult {
             values.extend(summary.cells.iter().filter_map(range).flat_map(|(a, b)| [a, b]));
         }
         let y_max = values.iter().copied().fold(0.0_f64, f64::max).max(1e-3) * 1.15;
+        // Negative PETs (both vehicles in the zone at once) must stay visible.
+        let y_min = values.iter().copied().fold(0.0_f64, f64::min) * 1.15;
         let mut chart = ChartBuilder::on(area)
             .caption(panel.title, ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d(0.0..x_max, 0.0..y_max)?;
+            .build_cartesian_2d(0.0..x_max, y_min..y_max)?;
         chart
             .configure_mesh()
             .x_desc("vehicles")
