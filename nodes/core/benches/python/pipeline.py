@@ -22,8 +22,9 @@ rules as ``v2x_core::grouping::divide_groups`` with default options:
 Every run happens in a child process with a wall-clock limit (default 60 s), since exact
 path enumeration explodes. A job that does not finish is reported as such; where every
 source is summed exactly, the script also extrapolates its time as (number of simple
-paths, counted by a numpy subset DP) x (measured cost per path of the enumeration on the
-8-vehicle scene), labelled "extrapolated". BLAS/OpenMP run on one thread, as Rust does.
+paths, counted by a numpy subset DP) x (measured CPU time per path of the enumeration on
+the 8-vehicle scene), labelled "extrapolated". BLAS/OpenMP run on one thread, as Rust does.
+Times are the best of the repeats, in wall-clock and in process CPU time.
 
 Usage (from the repository root, in a venv with numpy, networkx, scikit-learn and
 motifcluster 0.2.3)::
@@ -41,6 +42,7 @@ for _var in ["OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"]:
     os.environ.setdefault(_var, "1")
 
 import argparse
+import gc
 import json
 import math
 import multiprocessing as mp
@@ -216,16 +218,26 @@ def divide_groups(ids, pos, vel):
 
 # ---------------------------------------------------------------- timing
 def best_time(fn, repeat, budget):
-    """Best seconds per call over `repeat` timeit repeats, each of >= 0.2 s (autorange)."""
-    timer = timeit.Timer(fn)
+    """Best seconds per call over `repeat` batches, in wall-clock and in process CPU time
+    (time.process_time: the time other processes held the core left out), and the calls
+    per batch (timeit's autorange: batches of >= 0.2 s). Garbage collection is off while
+    timing, as in timeit."""
+    number, _ = timeit.Timer(fn).autorange()
     start = time.perf_counter()
-    number, _ = timer.autorange()
-    best = math.inf
+    best_wall = best_cpu = math.inf
     for _ in range(repeat):
-        best = min(best, timer.timeit(number) / number)
+        gc_was_enabled = gc.isenabled()
+        gc.disable()
+        wall, cpu = time.perf_counter(), time.process_time()
+        for _ in range(number):
+            fn()
+        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+        if gc_was_enabled:
+            gc.enable()
+        best_wall, best_cpu = min(best_wall, wall / number), min(best_cpu, cpu / number)
         if time.perf_counter() - start > budget:
             break
-    return best, number
+    return best_wall, best_cpu, number
 
 
 def _child(job, repeat, budget, queue):
@@ -254,7 +266,7 @@ def _child(job, repeat, budget, queue):
 
 
 def timed(job, limit, repeat):
-    """(seconds per call, calls per repeat) or None if one call exceeded `limit` seconds."""
+    """best_time's result, or None if the job did not finish within `limit` seconds."""
     queue = mp.Queue()
     proc = mp.Process(target=_child, args=(job, repeat, limit, queue))
     proc.start()
@@ -299,10 +311,16 @@ def compare_with_rust(binary, n):
     }
 
 
+def show(result, limit):
+    if result is None:
+        return f"did not finish in {limit:g} s"
+    return f"{result[0] * 1e6:14.1f} us wall, {result[1] * 1e6:14.1f} us CPU"
+
+
 def fmt(result):
     if result is None:
         return None
-    return {"seconds": result[0], "calls_per_repeat": result[1]}
+    return {"seconds": result[0], "cpu_seconds": result[1], "calls_per_repeat": result[2]}
 
 
 def main():
@@ -327,23 +345,23 @@ def main():
     for n in SCENES:
         r = timed(("pipeline", n), args.limit, args.repeat)
         results["pipeline"][n] = fmt(r)
-        print(f"pipeline {n:>2} vehicles: " + (f"{r[0] * 1e3:10.3f} ms" if r else f"did not finish in {args.limit:g} s"), flush=True)
+        print(f"pipeline {n:>2} vehicles: {show(r, args.limit)}", flush=True)
     for stage in ["direct_influence", "cumulative_influence", "motif_adjacency", "cluster"]:
         r = timed(("stage", stage), args.limit, args.repeat)
         results["stages_8"][stage] = fmt(r)
-        print(f"stage {stage:<22} (8): " + (f"{r[0] * 1e6:10.1f} us" if r else f"did not finish in {args.limit:g} s"), flush=True)
+        print(f"stage {stage:<22} (8): {show(r, args.limit)}", flush=True)
     r = timed(("dense", 16), args.limit, args.repeat)
     results["dense_16_cumulative"] = fmt(r)
-    print("cumulative dense 16: " + (f"{r[0]:.3f} s" if r else f"did not finish in {args.limit:g} s"), flush=True)
+    print(f"cumulative dense 16: {show(r, args.limit)}", flush=True)
     r = timed(("dense_dp", 16), args.limit, args.repeat)
     results["dense_16_cumulative_numpy_dp"] = fmt(r)
-    print("cumulative dense 16, numpy subset DP: " + (f"{r[0] * 1e3:.1f} ms" if r else "did not finish"), flush=True)
+    print(f"cumulative dense 16, numpy subset DP: {show(r, args.limit)}", flush=True)
 
-    # Extrapolation for what did not finish: simple paths x the per-path cost of the
+    # Extrapolation for what did not finish: simple paths x the per-path CPU time of the
     # exact networkx enumeration on the 8-vehicle scene (only rows summed exactly).
     stage = results["stages_8"]["cumulative_influence"]
     if stage:
-        per_path = stage["seconds"] / count_simple_paths(direct_influence(*load_scene(8)[1:]))
+        per_path = stage["cpu_seconds"] / count_simple_paths(direct_influence(*load_scene(8)[1:]))
         results["seconds_per_path"] = per_path
         # Only where every source is summed exactly (no cutoff): n <= EXACT_LIMIT + 1.
         inputs = {
