@@ -10,8 +10,8 @@
 //! `pipeline/32` are measured again in process CPU time, under `cpu/...`: on a shared,
 //! busy machine that leaves out the time other processes held the core.
 //!
-//! Run: `cargo bench -p v2x-core --bench pipeline` (about 17 minutes, 13 of them
-//! `pipeline/32`); without the 32-vehicle scene:
+//! Run: `cargo bench -p v2x-core --bench pipeline` (10-15 minutes on 2 busy cores,
+//! three quarters of it `pipeline/32`); without the 32-vehicle scene:
 //! `cargo bench -p v2x-core --bench pipeline -- '^(cpu/)?(pipeline/(4|8|16)$|stages_8|cumulative)'`.
 
 use std::hint::black_box;
@@ -59,7 +59,7 @@ fn pipeline<M: Measurement>(c: &mut Criterion<M>, prefix: &str, max_vehicles: us
     group.sampling_mode(SamplingMode::Flat);
     for (n, json) in SCENES.into_iter().filter(|(n, _)| *n <= max_vehicles) {
         let states = states(json);
-        // 16 vehicles take about 0.1 s a run, 32 about a minute (see docs/BENCHMARKS.md):
+        // 16 vehicles take about 0.1 s a run, 32 vehicles 30-70 s (docs/BENCHMARKS.md):
         // criterion's minimum of 10 samples.
         if n >= 16 {
             group.sample_size(10).warm_up_time(Duration::from_millis(1));

@@ -4,10 +4,11 @@ run (target/criterion) and the JSON written by pipeline.py --json.
 Usage: ``python3 summarize.py PYTHON_JSON [CRITERION_DIR]`` (standard library only).
 
 Two sets of tables: wall-clock time (criterion's default measurement; Python's
-time.perf_counter) and process CPU time (the bench's ``cpu/`` groups, in ``target/criterion/cpu_*``; Python's
-time.process_time). Rust columns: criterion's mean estimate with its 95 % interval, and
-the fastest sample (per-iteration time of the quickest of criterion's samples). Python:
-best of the repeats. The ratio is Python best / Rust fastest sample (best against best).
+time.perf_counter) and process CPU time (the bench's ``cpu/`` groups, stored in
+``target/criterion/cpu_*``; Python's time.process_time). Rust columns: criterion's mean
+estimate with its 95 % interval, and the fastest sample (per-iteration time of the
+quickest of criterion's samples). Python: best of the repeats. The ratio is Python best /
+Rust fastest sample (best against best).
 """
 
 import json
