@@ -41,6 +41,8 @@ _v2x_prepend CMAKE_PREFIX_PATH "$_v2x_install"
 # Python with LD_LIBRARY_PATH set); the generated v2x_msgs typesupport libraries are not.
 _v2x_prepend LD_LIBRARY_PATH "$_v2x_venv/lib"
 _v2x_prepend LD_LIBRARY_PATH "$_v2x_install/lib"
+# The bridge package (bridge_py/v2x_bridge), importable without installing it.
+_v2x_prepend PYTHONPATH "$V2X_ROOT/bridge_py"
 for _v2x_sp in "$_v2x_install"/lib/python3.12/site-packages "$_v2x_install"/local/lib/python3.12/dist-packages; do
   if [ -d "$_v2x_sp" ]; then _v2x_prepend PYTHONPATH "$_v2x_sp"; fi
 done
@@ -48,5 +50,8 @@ export ROS_DISTRO=jazzy
 export ROS_VERSION=2
 export ROS_PYTHON_VERSION=3
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
+# Fast DDS heartbeats every 100 ms instead of 3 s, so that a node joining late gets the
+# transient-local map and states at once (see the file).
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$V2X_ROOT/launch_scripts/fastdds_profile.xml}"
 unset _v2x_venv _v2x_install _v2x_sp
 unset -f _v2x_prepend

@@ -1,7 +1,8 @@
 """Topic names and QoS of the bridge, in one place. They match the graph's table
 (``nodes/ros/src/topics.rs`` and docs/TOPICS.md): all reliable; the map transient local
-keep last 1; states, commands and status volatile keep last 10; the clock volatile keep
-last 1 (a best-effort subscription, as rclpy's time source uses, matches it).
+keep last 1; the states transient local keep last 10; commands and status volatile keep
+last 10; the clock volatile keep last 1 (a best-effort subscription, as rclpy's time
+source uses, matches it).
 
 Names are absolute. ``rclpy`` is imported lazily by :func:`qos` so that this module can
 be read without ROS installed.
@@ -38,7 +39,9 @@ class QosSpec:
 QOS: dict[str, QosSpec] = {
     CLOCK: QosSpec(reliable=True, depth=1, transient_local=False),
     MAP: QosSpec(reliable=True, depth=1, transient_local=True),
-    VEHICLE_STATES: QosSpec(reliable=True, depth=10, transient_local=False),
+    # Transient local: a node that joins late still gets the steps the lock-step bridge
+    # is holding (see docs/TOPICS.md).
+    VEHICLE_STATES: QosSpec(reliable=True, depth=10, transient_local=True),
     ACCELERATION_COMMANDS: QosSpec(reliable=True, depth=10, transient_local=False),
     EPISODE_STATUS: QosSpec(reliable=True, depth=10, transient_local=False),
 }

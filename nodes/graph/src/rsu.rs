@@ -157,21 +157,26 @@ impl Rsu {
         out
     }
 
+    /// Checks a local order of the current division against it, and keeps it while
+    /// that division's global order is pending.
     fn take_order(&mut self, order: OrderIn, out: &mut Outputs) {
-        let Some(p) = self
-            .pending
-            .as_mut()
-            .filter(|p| p.division.division_id == order.division_id)
+        let Some(division) = self
+            .divisions
+            .current()
+            .filter(|d| d.division_id == order.division_id)
         else {
             return;
         };
-        let group_id = order.entries.first().map(|(_, g)| *g);
-        let group = group_id.and_then(|g| p.division.group(g));
-        let Some(group) = group.filter(|g| {
-            let mut ids = order.ids();
-            ids.sort();
-            order.entries.iter().all(|(_, gid)| *gid == g.id) && ids == g.members
-        }) else {
+        let group = order
+            .entries
+            .first()
+            .and_then(|(_, g)| division.group(*g))
+            .filter(|g| {
+                let mut ids = order.ids();
+                ids.sort();
+                order.entries.iter().all(|(_, gid)| *gid == g.id) && ids == g.members
+            });
+        let Some(group_id) = group.map(|g| g.id) else {
             out.warn(format!(
                 "local order {:?} for division {} ignored: it is not one group's members",
                 order.ids(),
@@ -179,9 +184,15 @@ impl Rsu {
             ));
             return;
         };
-        p.orders
-            .entry(group.id)
-            .or_insert_with(|| (order.ids(), order.source));
+        if let Some(p) = self
+            .pending
+            .as_mut()
+            .filter(|p| p.division.division_id == order.division_id)
+        {
+            p.orders
+                .entry(group_id)
+                .or_insert_with(|| (order.ids(), order.source));
+        }
     }
 
     async fn start(

@@ -76,12 +76,21 @@ const fn reliable(depth: usize) -> QosProfile {
 }
 
 /// Reliable, volatile, keep last 10: streams where every sample matters while both ends
-/// are up (states, commands, status). Compatible with rclpy's default profile.
+/// are up (commands, status). Compatible with rclpy's default profile.
 pub const STREAM_QOS: QosProfile = reliable(10);
 
-/// Reliable, volatile, keep last 100: events that come in bursts (viewpoints and records
-/// of a negotiation round).
+/// Reliable, volatile, keep last 100: events that come in bursts (the records of a
+/// negotiation round).
 pub const EVENT_QOS: QosProfile = reliable(100);
+
+/// Reliable, transient local, keep last 10: the vehicle states. A node that joins late
+/// (the lock-step bridge holds step 0 until its commands come) still gets the steps it
+/// missed, so a run does not depend on the order the processes start in.
+pub const STATES_QOS: QosProfile = reliable(10).durability(Durability::TransientLocal);
+
+/// Reliable, transient local, keep last 100: the viewpoints, which a group's
+/// coordinator must get even if it matched a member's writer late.
+pub const VIEWPOINTS_QOS: QosProfile = reliable(100).durability(Durability::TransientLocal);
 
 /// Reliable, transient local, keep last 1: the value in force (map, groups, pass order),
 /// delivered to subscriptions that join late. Subscribers must ask for transient local
@@ -100,7 +109,7 @@ pub const CLOCK_QOS: QosProfile = reliable(1);
 pub const MAP: Topic<IntersectionMap> = Topic::new("/v2x/map", LATCHED_QOS);
 
 /// Bridge -> all: every vehicle's state, every simulation step.
-pub const VEHICLE_STATES: Topic<VehicleStateArray> = Topic::new("/v2x/vehicle_states", STREAM_QOS);
+pub const VEHICLE_STATES: Topic<VehicleStateArray> = Topic::new("/v2x/vehicle_states", STATES_QOS);
 
 /// Bridge -> all: episode progress (crashes, cleared vehicles, the end), every step.
 pub const EPISODE_STATUS: Topic<EpisodeStatus> = Topic::new("/v2x/episode_status", STREAM_QOS);
@@ -113,7 +122,7 @@ pub const GROUPS: Topic<GroupAssignment> = Topic::new("/v2x/groups", LATCHED_QOS
 
 /// vehicle_agent -> vehicle agents of the same group: each vehicle's viewpoint per round.
 pub const VIEWPOINTS: Topic<PassOrderViewpoint> =
-    Topic::new("/v2x/negotiation/viewpoints", EVENT_QOS);
+    Topic::new("/v2x/negotiation/viewpoints", VIEWPOINTS_QOS);
 
 /// vehicle_agent -> RSU, planner: orders settled below the RSU, a group's consensus
 /// (SOURCE_INTRA_GROUP) or, in IVD mode, a vehicle's own (SOURCE_INDIVIDUAL).

@@ -1,0 +1,251 @@
+"""Runs one episode of the whole v2x graph: group_divider, one vehicle_agent per vehicle,
+rsu_negotiator, action_planner and the highway-env bridge (lock-step), on one ROS
+domain, and stops every process it started when the episode ends, on Ctrl-C / SIGTERM,
+or when a node dies (every child also gets SIGTERM if this launcher is killed).
+
+Usage (through launch_scripts/launch.sh, which sources env.sh first):
+  launch.sh --vehicles 4 --seed 3 --mode iign [--out episode.json] [--domain-id 42]
+            [--log-dir DIR] [--dt-safe 1.5] [--reasoner rule]
+            [--node-args "--order-timeout 5"] [--bridge-args "--time-limit 60"]
+
+Exit status: the bridge's (0 = the episode ended by itself, 1 = aborted), 1 if a node
+died first, 2 for bad arguments, 130 when interrupted.
+
+`Graph` is also used by the tests (tests/test_nodes_e2e.py) to run episodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+GRACE_S = 3.0  # how long a process may take to exit after SIGTERM
+MODES = ("ivd", "ign", "iign", "fcfs", "optimal")
+PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: SIGTERM when the launcher dies, however it dies."""
+    libc = ctypes.CDLL("libc.so.6", use_errno=True)
+    if libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM) != 0:
+        raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG)")
+
+
+@dataclass
+class GraphSpec:
+    vehicles: int
+    seed: int = 0
+    mode: str = "iign"
+    domain_id: int = 0
+    bin_dir: Path = ROOT / "target" / "release"
+    log_dir: Path | None = None
+    out: Path | None = None
+    node_args: list[str] = field(default_factory=list)  # to every Rust node
+    bridge_args: list[str] = field(default_factory=list)
+
+    def validate(self) -> None:
+        if self.vehicles < 1:
+            raise ValueError("--vehicles must be at least 1")
+        if self.mode not in MODES:
+            raise ValueError(f"--mode must be one of {', '.join(MODES)}")
+        if not 0 <= self.domain_id <= 232:
+            raise ValueError("--domain-id must be in 0..232")
+        for name in ("group_divider", "vehicle_agent", "rsu_negotiator", "action_planner"):
+            if not (self.bin_dir / name).is_file():
+                raise ValueError(f"no {name} in {self.bin_dir}: run `cargo build --release` first")
+
+
+@dataclass
+class Child:
+    name: str
+    proc: subprocess.Popen
+    log: Path
+
+
+class Graph:
+    """The processes of one episode. Use as a context manager: leaving it stops them all."""
+
+    def __init__(self, spec: GraphSpec):
+        spec.validate()
+        self.spec = spec
+        self.log_dir = spec.log_dir or Path(tempfile.mkdtemp(prefix="v2x-graph-"))
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.children: list[Child] = []
+        self.bridge: Child | None = None
+        self.timings: dict[str, float] = {}
+        self._t0 = time.monotonic()
+
+    def __enter__(self) -> Graph:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def _env(self) -> dict[str, str]:
+        env = dict(os.environ)
+        env["ROS_DOMAIN_ID"] = str(self.spec.domain_id)
+        env["PYTHONPATH"] = os.pathsep.join(
+            p for p in (str(ROOT / "bridge_py"), env.get("PYTHONPATH", "")) if p)
+        return env
+
+    def _spawn(self, name: str, cmd: list[str]) -> Child:
+        log = self.log_dir / f"{name}.log"
+        with open(log, "wb") as f:
+            proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=f, stderr=subprocess.STDOUT,
+                                    env=self._env(), preexec_fn=_die_with_parent)
+        child = Child(name, proc, log)
+        self.children.append(child)
+        return child
+
+    def node_commands(self) -> list[tuple[str, list[str]]]:
+        """(name, argv) of every Rust node."""
+        s = self.spec
+        common = ["--mode", s.mode, *s.node_args]
+        b = lambda name: str(s.bin_dir / name)
+        cmds = [("group_divider", [b("group_divider"), *common])]
+        cmds += [(f"vehicle_agent_cav{i}", [b("vehicle_agent"), "--vehicle-id", f"cav{i}", *common])
+                 for i in range(s.vehicles)]
+        cmds += [("rsu_negotiator", [b("rsu_negotiator"), *common]),
+                 ("action_planner", [b("action_planner"), *common])]
+        return cmds
+
+    def bridge_command(self) -> list[str]:
+        s = self.spec
+        cmd = [sys.executable, "-m", "v2x_bridge.node", "--vehicles", str(s.vehicles), "--seed", str(s.seed),
+               "--domain-id", str(s.domain_id), *s.bridge_args]
+        if s.out is not None:
+            cmd += ["--out", str(s.out)]
+        return cmd
+
+    def start_nodes(self) -> None:
+        """Starts the Rust nodes."""
+        for name, cmd in self.node_commands():
+            self._spawn(name, cmd)
+        self.timings["nodes_spawned_s"] = time.monotonic() - self._t0
+
+    def start(self) -> None:
+        """Starts the nodes, then the bridge (the lock-step bridge holds step 0 until the
+        planner answers; the states are transient local, so late nodes still get it)."""
+        self.start_nodes()
+        self.bridge = self._spawn("bridge", self.bridge_command())
+
+    def dead_node(self) -> Child | None:
+        return next((c for c in self.children if c is not self.bridge and c.proc.poll() is not None), None)
+
+    def wait(self, timeout: float | None = None) -> int:
+        """Waits for the bridge to end; returns its exit status (1 if a node died first).
+
+        Raises ``TimeoutError`` after ``timeout`` seconds."""
+        assert self.bridge is not None, "start() first"
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            rc = self.bridge.proc.poll()
+            if rc is not None:
+                self.timings["bridge_done_s"] = time.monotonic() - self._t0
+                return rc
+            dead = self.dead_node()
+            if dead is not None:
+                print(f"[launch] {dead.name} exited with {dead.proc.returncode}; see {dead.log}", file=sys.stderr)
+                return 1
+            if deadline is not None and time.monotonic() > deadline:
+                raise TimeoutError(f"the episode did not end within {timeout} s")
+            time.sleep(0.02)
+
+    def stop(self) -> dict[str, int | None]:
+        """SIGTERM to every process still running, SIGKILL after the grace period;
+        returns each one's exit status (negative: killed by that signal)."""
+        t = time.monotonic()
+        for c in self.children:
+            if c.proc.poll() is None:
+                c.proc.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + GRACE_S
+        for c in self.children:
+            try:
+                c.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                print(f"[launch] {c.name} ignored SIGTERM; killing it", file=sys.stderr)
+                c.proc.kill()
+                c.proc.wait()
+        self.timings["stop_s"] = time.monotonic() - t
+        return {c.name: c.proc.returncode for c in self.children}
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="launch.sh", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--vehicles", type=int, required=True, help="number of vehicles N")
+    p.add_argument("--seed", type=int, default=0, help="episode seed")
+    p.add_argument("--mode", choices=MODES, default="iign", help="decision mode of every node")
+    p.add_argument("--domain-id", type=int, default=None, help="ROS domain (default: ROS_DOMAIN_ID, else 0)")
+    p.add_argument("--out", type=Path, default=None, help="episode summary JSON (the bridge's --out)")
+    p.add_argument("--log-dir", type=Path, default=None, help="one log file per process (default: a new temp dir)")
+    p.add_argument("--bin-dir", type=Path, default=ROOT / "target" / "release", help="the Rust executables")
+    p.add_argument("--dt-safe", type=float, default=None, help="safety time gap [s] (nodes' default 1.5)")
+    p.add_argument("--reasoner", default=None, help="the negotiation's reasoner (nodes' default: rule)")
+    p.add_argument("--node-args", default="", help="more arguments for every Rust node (one string)")
+    p.add_argument("--bridge-args", default="", help="more arguments for the bridge (one string)")
+    p.add_argument("--timeout", type=float, default=None, help="abort after this many wall seconds")
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    domain = args.domain_id
+    if domain is None:
+        domain = int(os.environ.get("ROS_DOMAIN_ID") or 0)
+    node_args = shlex.split(args.node_args)
+    if args.dt_safe is not None:
+        node_args += ["--dt-safe", str(args.dt_safe)]
+    if args.reasoner is not None:
+        node_args += ["--reasoner", args.reasoner]
+    spec = GraphSpec(vehicles=args.vehicles, seed=args.seed, mode=args.mode, domain_id=domain,
+                     bin_dir=args.bin_dir, log_dir=args.log_dir, out=args.out, node_args=node_args,
+                     bridge_args=shlex.split(args.bridge_args))
+    try:
+        graph = Graph(spec)
+    except ValueError as e:
+        print(f"launch: error: {e}", file=sys.stderr)
+        return 2
+    interrupted = []
+
+    def on_signal(signum, _frame):
+        interrupted.append(signum)
+        raise KeyboardInterrupt
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
+    print(f"[launch] {args.vehicles} vehicles, seed {args.seed}, mode {args.mode}, domain {domain}; "
+          f"logs in {graph.log_dir}", file=sys.stderr)
+    rc = 1
+    with graph:
+        try:
+            graph.start()
+            rc = graph.wait(args.timeout)
+        except KeyboardInterrupt:
+            rc = 130
+        except TimeoutError as e:
+            print(f"[launch] {e}", file=sys.stderr)
+            rc = 1
+    t = graph.timings
+    print(f"[launch] bridge exit {rc}; wall {t.get('bridge_done_s', float('nan')):.2f} s to the end of the "
+          f"episode, {t.get('stop_s', float('nan')):.2f} s to stop", file=sys.stderr)
+    if args.out is not None and args.out.exists():
+        s = json.loads(args.out.read_text())
+        print(f"[launch] {s['end_reason']}: {s['steps']} steps, cleared {len(s['cleared'])}, "
+              f"crashed {len(s['crashed'])}", file=sys.stderr)
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())
