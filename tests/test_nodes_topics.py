@@ -218,43 +218,50 @@ def test_groups_cover_the_active_vehicles_once(client, episode):
     assert ids == sorted(ids), "division ids never go down"
 
 
-def test_negotiation_content_of_the_first_division(client, episode):
-    first = next(g for g in client.all("groups") if g.division_id == 1)
-    records = [r for r in client.all("records") if r.division_id == 1]
-    viewpoints = [v for v in client.all("viewpoints") if v.division_id == 1]
-    local = [o for o in client.all("local") if o.division_id == 1]
-    for grp in first.groups:
-        # One local order per group, decided by its coordinator (first member).
-        orders = [o for o in local if o.entries and o.entries[0].group_id == grp.group_id]
-        assert len(orders) == 1, (grp, local)
-        o = orders[0]
-        assert o.source == PassOrder.SOURCE_INTRA_GROUP
-        assert o.decided_by == grp.vehicle_ids[0]
-        assert sorted(e.vehicle_id for e in o.entries) == list(grp.vehicle_ids)
-        intra = sorted((r for r in records if r.level == NegotiationRecord.LEVEL_INTRA_GROUP
-                        and r.group_id == grp.group_id), key=lambda r: r.round)
-        if len(grp.vehicle_ids) == 1:
-            assert intra == [], "a lone vehicle needs no negotiation"
-            continue
-        assert [r.round for r in intra] == list(range(1, len(intra) + 1))
-        assert intra[-1].settled and not any(r.settled for r in intra[:-1])
-        assert all(r.reasoner == "rule" for r in intra)
-        if intra[0].pairs:
-            # Conflicting pairs: every member gave its viewpoint in round 1, and the
-            # record shows the transcript and every pair decided.
-            vps = [v for v in viewpoints if v.group_id == grp.group_id]
+def test_negotiation_content_of_every_division(client, episode):
+    divisions = {g.division_id: g for g in client.all("groups")}
+    records, viewpoints, local = client.all("records"), client.all("viewpoints"), client.all("local")
+    negotiated_pairs = 0
+    for d, division in divisions.items():
+        recs = [r for r in records if r.division_id == d]
+        for grp in division.groups:
+            # One local order per group, decided by its coordinator (first member).
+            orders = [o for o in local if o.division_id == d and o.entries and o.entries[0].group_id == grp.group_id]
+            assert len(orders) == 1, (d, grp, orders)
+            o = orders[0]
+            assert o.source == PassOrder.SOURCE_INTRA_GROUP
+            assert o.decided_by == grp.vehicle_ids[0]
+            assert sorted(e.vehicle_id for e in o.entries) == list(grp.vehicle_ids)
+            intra = sorted((r for r in recs if r.level == NegotiationRecord.LEVEL_INTRA_GROUP
+                            and r.group_id == grp.group_id), key=lambda r: r.round)
+            vps = [v for v in viewpoints if v.division_id == d and v.group_id == grp.group_id]
+            if len(grp.vehicle_ids) == 1:
+                assert intra == [] and vps == [], "a lone vehicle needs no negotiation"
+                continue
+            assert [r.round for r in intra] == list(range(1, len(intra) + 1)), (d, grp)
+            assert intra[-1].settled and not any(r.settled for r in intra[:-1])
+            assert all(r.reasoner == "rule" for r in intra)
+            if not intra[0].pairs:
+                assert vps == [], "no conflicting pair, nothing to give a viewpoint on"
+                continue
+            # Every member gave its viewpoint in round 1 on every pair; the record has the
+            # transcript and decides every pair as the agreed order does.
+            negotiated_pairs += len(intra[-1].pairs)
             assert sorted(v.vehicle_id for v in vps) == list(grp.vehicle_ids)
-            assert all(v.round == 1 and v.decisions for v in vps)
-            assert "[classify]" in intra[0].request
+            assert all(v.round == 1 and len(v.decisions) == len(intra[0].pairs) for v in vps)
+            assert intra[0].request.startswith("[classify]")
+            position = {e.vehicle_id: i for i, e in enumerate(o.entries)}
             for p in intra[-1].pairs:
                 assert p.vehicle_a < p.vehicle_b
-                assert p.decided_first in (p.vehicle_a, p.vehicle_b)
+                second = p.vehicle_b if p.decided_first == p.vehicle_a else p.vehicle_a
+                assert position[p.decided_first] < position[second]
                 assert 0.0 <= p.a_first_share <= 1.0
-    inter = [r for r in records if r.level == NegotiationRecord.LEVEL_INTER_GROUP]
-    if len(first.groups) > 1:
-        assert inter and inter[-1].settled and "[global_order]" in inter[0].request
-    else:
-        assert inter == []
+        inter = [r for r in recs if r.level == NegotiationRecord.LEVEL_INTER_GROUP]
+        if len(division.groups) > 1:
+            assert inter and inter[-1].settled and inter[0].request.startswith("[global_order]"), d
+        else:
+            assert inter == []
+    assert negotiated_pairs > 0, "the scene must make some group negotiate"
 
 
 def test_pass_order_names_everyone_once_leader_first(client, episode):

@@ -16,5 +16,6 @@ uint32 k
 # Mean silhouette score of the clustering, in [-1, 1]; NaN when undefined (k = 1).
 float64 silhouette
 
-# The groups; every vehicle of the states is in exactly one.
+# The groups; every active vehicle of the states (not crashed, and before the end of the
+# conflict box or of a conflict zone of its own) is in exactly one.
 VehicleGroup[] groups

@@ -21,5 +21,6 @@ uint8 source
 # an individual order is the deciding vehicle's view (decided_by).
 PassOrderEntry[] entries
 
-# Vehicle that made a SOURCE_INDIVIDUAL order; "" otherwise.
+# Vehicle that made the order: the deciding vehicle (SOURCE_INDIVIDUAL), the group's
+# coordinator (SOURCE_INTRA_GROUP, and SOURCE_FALLBACK below the RSU); "" for the RSU.
 string decided_by

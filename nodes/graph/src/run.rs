@@ -75,6 +75,19 @@ pub enum Output {
     Commands,
 }
 
+/// How long closing the node may take before the process exits anyway.
+const SHUTDOWN_GRACE: Duration = Duration::from_secs(2);
+
+/// Ends the process with status 1 if it is still running after `grace`: a DDS
+/// participant that hangs while closing must not leave the process behind.
+fn watchdog(grace: Duration) {
+    std::thread::spawn(move || {
+        std::thread::sleep(grace);
+        eprintln!("error: the node did not close within {grace:?}; exiting");
+        std::process::exit(1);
+    });
+}
+
 /// A node's logic, driven by the loop.
 #[async_trait]
 pub trait Logic: Send {
@@ -297,6 +310,7 @@ pub async fn run_node(
         publishers.publish(out, &logger, args.log_level);
     };
     logger.info(format_args!("shutting down ({reason})"));
+    watchdog(SHUTDOWN_GRACE);
     for t in &tasks {
         t.abort();
     }
