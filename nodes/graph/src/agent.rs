@@ -15,7 +15,7 @@
 //! Everything is computed from the states of the division's step, so that a run does
 //! not depend on when messages arrive.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -28,14 +28,11 @@ use crate::convert::{
     intra_records, order_msg, viewpoint_from_msg, viewpoint_msg, Division, Group, OrderSource,
     ViewpointIn,
 };
-use crate::division::DivisionFeed;
+use crate::division::{DivisionFeed, FeedInput, Started};
 use crate::options::Mode;
-use crate::outputs::{take_map, take_states, Level, Outputs};
+use crate::outputs::{Level, Outputs};
 use crate::reasoner::Transcribing;
-use crate::world::{Frame, World};
-
-/// Viewpoints kept for divisions this agent has not seen yet.
-const EARLY_VIEWPOINTS: usize = 256;
+use crate::world::Frame;
 
 /// Options of a vehicle agent.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -85,10 +82,8 @@ pub struct VehicleAgent {
     id: String,
     opts: AgentOptions,
     reasoner: Arc<dyn Reasoner>,
-    world: World,
-    divisions: DivisionFeed,
+    feed: DivisionFeed<ViewpointIn>,
     coordinating: Option<Coordination>,
-    early: VecDeque<ViewpointIn>,
 }
 
 impl std::fmt::Debug for VehicleAgent {
@@ -108,10 +103,8 @@ impl VehicleAgent {
             id: id.into(),
             opts,
             reasoner,
-            world: World::default(),
-            divisions: DivisionFeed::default(),
+            feed: DivisionFeed::default(),
             coordinating: None,
-            early: VecDeque::new(),
         }
     }
 
@@ -120,37 +113,11 @@ impl VehicleAgent {
         &self.id
     }
 
-    /// Takes the map.
-    pub async fn on_map(&mut self, m: &msg::IntersectionMap, now: Instant) -> Outputs {
+    /// Takes the map, the states of a step or a division message.
+    pub async fn on_input(&mut self, input: FeedInput<'_>, now: Instant) -> Outputs {
         let mut out = Outputs::default();
-        let frames = take_map(&mut self.world, m, &mut out);
-        if !frames.is_empty() {
-            self.after_frame(now, &mut out).await;
-        }
-        out
-    }
-
-    /// Takes the states of a step.
-    pub async fn on_states(&mut self, m: &msg::VehicleStateArray, now: Instant) -> Outputs {
-        let mut out = Outputs::default();
-        if take_states(&mut self.world, m, &mut out).is_some() {
-            self.after_frame(now, &mut out).await;
-        }
-        out
-    }
-
-    async fn after_frame(&mut self, now: Instant, out: &mut Outputs) {
-        if let Some((d, frame)) = self.divisions.on_frame(&self.world, out) {
-            self.start(d, frame, now, out).await;
-        }
-    }
-
-    /// Takes a division message.
-    pub async fn on_groups(&mut self, m: &msg::GroupAssignment, now: Instant) -> Outputs {
-        let mut out = Outputs::default();
-        if let Some((d, frame)) = self.divisions.offer(m, &self.world, &mut out) {
-            self.start(d, frame, now, &mut out).await;
-        }
+        let started = self.feed.take(input, &mut out);
+        self.start(started, now, &mut out).await;
         out
     }
 
@@ -164,15 +131,11 @@ impl VehicleAgent {
                 return out;
             }
         };
-        if vp.division_id > self.divisions.last_id() {
-            if self.early.len() == EARLY_VIEWPOINTS {
-                self.early.pop_front();
-            }
-            self.early.push_back(vp);
+        let Some(vp) = self.feed.hold(vp.division_id, vp) else {
             return out;
-        }
+        };
         if self
-            .divisions
+            .feed
             .current()
             .is_some_and(|d| d.division_id == vp.division_id)
         {
@@ -192,7 +155,7 @@ impl VehicleAgent {
     /// Checks a viewpoint of the current division against it and keeps it if this
     /// agent coordinates its group.
     fn take_viewpoint(&mut self, vp: ViewpointIn, out: &mut Outputs) {
-        let Some(division) = self.divisions.current() else {
+        let Some(division) = self.feed.current() else {
             return;
         };
         let Some(group) = division.group(vp.group_id) else {
@@ -235,13 +198,10 @@ impl VehicleAgent {
         }
     }
 
-    async fn start(
-        &mut self,
-        division: Division,
-        frame: Arc<Frame>,
-        now: Instant,
-        out: &mut Outputs,
-    ) {
+    async fn start(&mut self, started: Option<Started>, now: Instant, out: &mut Outputs) {
+        let Some((division, frame)) = started else {
+            return;
+        };
         if let Some(old) = self.coordinating.take() {
             out.warn(format!(
                 "division {} superseded by {} before its viewpoints were complete",
@@ -257,13 +217,8 @@ impl VehicleAgent {
             }
             Mode::Fcfs | Mode::Optimal => {}
         }
-        let early: Vec<ViewpointIn> = std::mem::take(&mut self.early).into_iter().collect();
-        for vp in early {
-            match vp.division_id.cmp(&division.division_id) {
-                std::cmp::Ordering::Equal => self.take_viewpoint(vp, out),
-                std::cmp::Ordering::Greater => self.early.push_back(vp),
-                std::cmp::Ordering::Less => {}
-            }
+        for vp in self.feed.release(division.division_id) {
+            self.take_viewpoint(vp, out);
         }
         self.conclude_if_ready(now, false, out).await;
     }

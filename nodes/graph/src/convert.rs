@@ -6,7 +6,8 @@ use std::collections::{HashMap, HashSet};
 
 use v2x_core::map::{Point, Polyline, Route};
 use v2x_core::negotiation::{
-    Consistency, GlobalEntry, InterOutcome, IntraOutcome, PairDecision, ViewpointReply,
+    Consistency, GlobalEntry, InterOutcome, IntraOutcome, PairDecision, PairOutcome,
+    ViewpointReply, Violation,
 };
 use v2x_core::planner::VehiclePlan;
 use v2x_core::VehicleState;
@@ -527,12 +528,77 @@ fn calls_per_round(calls: &[Call], rounds: u32) -> Vec<Vec<&Call>> {
     out
 }
 
-fn record_base(stamp: &Time, division_id: u32, reasoner: &str) -> msg::NegotiationRecord {
-    msg::NegotiationRecord {
-        header: header(stamp.clone(), ""),
-        division_id,
-        reasoner: reasoner.to_string(),
-        ..Default::default()
+/// What the records of one negotiation share.
+struct Negotiation<'a> {
+    stamp: &'a Time,
+    division_id: u32,
+    group_id: u32,
+    level: u8,
+    reasoner: &'a str,
+    rounds: u32,
+    fallback: bool,
+    violations: &'a [Vec<Violation>],
+    calls: &'a [Call],
+}
+
+impl Negotiation<'_> {
+    /// Rounds 1..=rounds, each with `pairs(last)`: its rule violations (if it was
+    /// rejected), its share of the transcript, fallback and settled on the last.
+    fn records(
+        &self,
+        pairs: impl Fn(bool) -> Vec<msg::PairConsistency>,
+    ) -> Vec<msg::NegotiationRecord> {
+        let per_round = calls_per_round(self.calls, self.rounds);
+        (1..=self.rounds)
+            .map(|round| {
+                let last = round == self.rounds;
+                let (request, reply) = transcript(per_round[round as usize - 1].iter().copied());
+                msg::NegotiationRecord {
+                    header: header(self.stamp.clone(), ""),
+                    division_id: self.division_id,
+                    group_id: self.group_id,
+                    level: self.level,
+                    round,
+                    pairs: pairs(last),
+                    rule_violations: self
+                        .violations
+                        .get(round as usize - 1)
+                        .map(|v| v.iter().map(ToString::to_string).collect())
+                        .unwrap_or_default(),
+                    reasoner: self.reasoner.to_string(),
+                    request,
+                    reply,
+                    fallback: last && self.fallback,
+                    settled: last,
+                }
+            })
+            .collect()
+    }
+}
+
+fn pair_consistency(p: &PairOutcome, last: bool) -> msg::PairConsistency {
+    let (a, b) = if p.a <= p.b {
+        (&p.a, &p.b)
+    } else {
+        (&p.b, &p.a)
+    };
+    let for_a = p.votes.iter().filter(|v| v.first == *a).count();
+    // Exact pairs are kept from round 1; the others settle in the last round.
+    let decided = last || p.consistency == Consistency::Exact;
+    msg::PairConsistency {
+        vehicle_a: a.clone(),
+        vehicle_b: b.clone(),
+        consistency: consistency_code(p.consistency),
+        a_first_share: if p.votes.is_empty() {
+            f64::NAN
+        } else {
+            for_a as f64 / p.votes.len() as f64
+        },
+        decided_first: if decided {
+            p.decision.first.clone()
+        } else {
+            String::new()
+        },
     }
 }
 
@@ -546,64 +612,24 @@ pub fn intra_records(
     reasoner: &str,
     calls: &[Call],
 ) -> Vec<msg::NegotiationRecord> {
-    let per_round = calls_per_round(calls, outcome.rounds);
-    (1..=outcome.rounds)
-        .map(|round| {
-            let last = round == outcome.rounds;
-            let pairs = outcome
-                .pairs
-                .iter()
-                .map(|p| {
-                    let (a, b) = if p.a <= p.b {
-                        (&p.a, &p.b)
-                    } else {
-                        (&p.b, &p.a)
-                    };
-                    let (for_a, total) = (
-                        p.votes.iter().filter(|v| v.first == *a).count(),
-                        p.votes.len(),
-                    );
-                    // Exact pairs are kept from round 1; the others settle in the last.
-                    let decided = last || p.consistency == Consistency::Exact;
-                    msg::PairConsistency {
-                        vehicle_a: a.clone(),
-                        vehicle_b: b.clone(),
-                        consistency: consistency_code(p.consistency),
-                        a_first_share: if total == 0 {
-                            f64::NAN
-                        } else {
-                            for_a as f64 / total as f64
-                        },
-                        decided_first: if decided {
-                            p.decision.first.clone()
-                        } else {
-                            String::new()
-                        },
-                    }
-                })
-                .collect();
-            let (request, reply) = transcript(per_round[round as usize - 1].iter().copied());
-            msg::NegotiationRecord {
-                group_id,
-                level: msg::NegotiationRecord::LEVEL_INTRA_GROUP,
-                round,
-                pairs,
-                rule_violations: violations_of(&outcome.violations, round),
-                request,
-                reply,
-                fallback: last && outcome.fallback,
-                settled: last,
-                ..record_base(stamp, division_id, reasoner)
-            }
-        })
-        .collect()
-}
-
-fn violations_of(history: &[Vec<v2x_core::negotiation::Violation>], round: u32) -> Vec<String> {
-    history
-        .get(round as usize - 1)
-        .map(|v| v.iter().map(ToString::to_string).collect())
-        .unwrap_or_default()
+    let n = Negotiation {
+        stamp,
+        division_id,
+        group_id,
+        level: msg::NegotiationRecord::LEVEL_INTRA_GROUP,
+        reasoner,
+        rounds: outcome.rounds,
+        fallback: outcome.fallback,
+        violations: &outcome.violations,
+        calls,
+    };
+    n.records(|last| {
+        outcome
+            .pairs
+            .iter()
+            .map(|p| pair_consistency(p, last))
+            .collect()
+    })
 }
 
 /// One record per round of the inter-group negotiation (none for 0 rounds). Pair
@@ -615,23 +641,18 @@ pub fn inter_records(
     reasoner: &str,
     calls: &[Call],
 ) -> Vec<msg::NegotiationRecord> {
-    let per_round = calls_per_round(calls, outcome.rounds);
-    (1..=outcome.rounds)
-        .map(|round| {
-            let last = round == outcome.rounds;
-            let (request, reply) = transcript(per_round[round as usize - 1].iter().copied());
-            msg::NegotiationRecord {
-                level: msg::NegotiationRecord::LEVEL_INTER_GROUP,
-                round,
-                rule_violations: violations_of(&outcome.violations, round),
-                request,
-                reply,
-                fallback: last && outcome.fallback,
-                settled: last,
-                ..record_base(stamp, division_id, reasoner)
-            }
-        })
-        .collect()
+    let n = Negotiation {
+        stamp,
+        division_id,
+        group_id: 0,
+        level: msg::NegotiationRecord::LEVEL_INTER_GROUP,
+        reasoner,
+        rounds: outcome.rounds,
+        fallback: outcome.fallback,
+        violations: &outcome.violations,
+        calls,
+    };
+    n.records(|_| Vec::new())
 }
 
 // ---------------------------------------------------------------------------------------

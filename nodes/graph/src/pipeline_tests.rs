@@ -15,6 +15,7 @@ use v2x_msgs::msg;
 
 use crate::agent::{AgentOptions, VehicleAgent};
 use crate::divider::{DividerOptions, GroupDivider};
+use crate::division::FeedInput;
 use crate::options::Mode;
 use crate::planner::{ActionPlanner, PlannerNodeOptions};
 use crate::rsu::{Rsu, RsuOptions};
@@ -96,9 +97,9 @@ impl Graph {
                 Msg::Groups(g) => {
                     self.groups.push(g.clone());
                     for a in &mut self.agents {
-                        outs.push(block_on(a.on_groups(g, now)));
+                        outs.push(block_on(a.on_input(FeedInput::Groups(g), now)));
                     }
-                    outs.push(block_on(self.rsu.on_groups(g, now)));
+                    outs.push(block_on(self.rsu.on_input(FeedInput::Groups(g), now)));
                     outs.push(self.planner.on_groups(g, now));
                 }
                 Msg::Viewpoint(v) => {
@@ -130,9 +131,9 @@ impl Graph {
     ) -> Vec<msg::AccelerationCommandArray> {
         let mut out = self.divider.on_map(m);
         for a in &mut self.agents {
-            out.extend(block_on(a.on_map(m, now)));
+            out.extend(block_on(a.on_input(FeedInput::Map(m), now)));
         }
-        out.extend(block_on(self.rsu.on_map(m, now)));
+        out.extend(block_on(self.rsu.on_input(FeedInput::Map(m), now)));
         out.extend(self.planner.on_map(m, now));
         self.deliver(out, now)
     }
@@ -146,9 +147,9 @@ impl Graph {
     ) -> Vec<msg::AccelerationCommandArray> {
         let mut out = Outputs::default();
         for a in &mut self.agents {
-            out.extend(block_on(a.on_states(m, now)));
+            out.extend(block_on(a.on_input(FeedInput::States(m), now)));
         }
-        out.extend(block_on(self.rsu.on_states(m, now)));
+        out.extend(block_on(self.rsu.on_input(FeedInput::States(m), now)));
         out.extend(self.planner.on_states(m, now));
         out.extend(self.divider.on_states(m));
         self.deliver(out, now)

@@ -9,7 +9,7 @@
 //!   the active vehicles, published the same way (`SOURCE_INTER_GROUP`, no records).
 //! * IVD / IGN: nothing.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -21,14 +21,11 @@ use v2x_msgs::msg;
 use crate::convert::{
     global_entries, inter_records, order_from_msg, order_msg, Division, OrderIn, OrderSource,
 };
-use crate::division::DivisionFeed;
+use crate::division::{DivisionFeed, FeedInput, Started};
 use crate::options::Mode;
-use crate::outputs::{take_map, take_states, Level, Outputs};
+use crate::outputs::{Level, Outputs};
 use crate::reasoner::Transcribing;
-use crate::world::{Frame, World};
-
-/// Local orders kept for divisions the RSU has not seen yet.
-const EARLY_ORDERS: usize = 256;
+use crate::world::Frame;
 
 /// Options of the roadside unit.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,10 +63,8 @@ struct Pending {
 pub struct Rsu {
     opts: RsuOptions,
     reasoner: Arc<dyn Reasoner>,
-    world: World,
-    divisions: DivisionFeed,
+    feed: DivisionFeed<OrderIn>,
     pending: Option<Pending>,
-    early: VecDeque<OrderIn>,
 }
 
 impl std::fmt::Debug for Rsu {
@@ -87,41 +82,16 @@ impl Rsu {
         Self {
             opts,
             reasoner,
-            world: World::default(),
-            divisions: DivisionFeed::default(),
+            feed: DivisionFeed::default(),
             pending: None,
-            early: VecDeque::new(),
         }
     }
 
-    /// Takes the map.
-    pub async fn on_map(&mut self, m: &msg::IntersectionMap, now: Instant) -> Outputs {
+    /// Takes the map, the states of a step or a division message.
+    pub async fn on_input(&mut self, input: FeedInput<'_>, now: Instant) -> Outputs {
         let mut out = Outputs::default();
-        if !take_map(&mut self.world, m, &mut out).is_empty() {
-            if let Some((d, f)) = self.divisions.on_frame(&self.world, &mut out) {
-                self.start(d, f, now, &mut out).await;
-            }
-        }
-        out
-    }
-
-    /// Takes the states of a step.
-    pub async fn on_states(&mut self, m: &msg::VehicleStateArray, now: Instant) -> Outputs {
-        let mut out = Outputs::default();
-        if take_states(&mut self.world, m, &mut out).is_some() {
-            if let Some((d, f)) = self.divisions.on_frame(&self.world, &mut out) {
-                self.start(d, f, now, &mut out).await;
-            }
-        }
-        out
-    }
-
-    /// Takes a division message.
-    pub async fn on_groups(&mut self, m: &msg::GroupAssignment, now: Instant) -> Outputs {
-        let mut out = Outputs::default();
-        if let Some((d, f)) = self.divisions.offer(m, &self.world, &mut out) {
-            self.start(d, f, now, &mut out).await;
-        }
+        let started = self.feed.take(input, &mut out);
+        self.start(started, now, &mut out).await;
         out
     }
 
@@ -138,13 +108,9 @@ impl Rsu {
                 return out;
             }
         };
-        if order.division_id > self.divisions.last_id() {
-            if self.early.len() == EARLY_ORDERS {
-                self.early.pop_front();
-            }
-            self.early.push_back(order);
+        let Some(order) = self.feed.hold(order.division_id, order) else {
             return out;
-        }
+        };
         self.take_order(order, &mut out);
         self.global_if_ready(now, false, &mut out).await;
         out
@@ -161,7 +127,7 @@ impl Rsu {
     /// that division's global order is pending.
     fn take_order(&mut self, order: OrderIn, out: &mut Outputs) {
         let Some(division) = self
-            .divisions
+            .feed
             .current()
             .filter(|d| d.division_id == order.division_id)
         else {
@@ -195,13 +161,10 @@ impl Rsu {
         }
     }
 
-    async fn start(
-        &mut self,
-        division: Division,
-        frame: Arc<Frame>,
-        now: Instant,
-        out: &mut Outputs,
-    ) {
+    async fn start(&mut self, started: Option<Started>, now: Instant, out: &mut Outputs) {
+        let Some((division, frame)) = started else {
+            return;
+        };
         if let Some(old) = self.pending.take() {
             out.warn(format!(
                 "division {} superseded by {} before all its local orders came",
@@ -216,13 +179,8 @@ impl Rsu {
                     orders: BTreeMap::new(),
                     deadline: now + self.opts.order_timeout,
                 });
-                let early: Vec<OrderIn> = std::mem::take(&mut self.early).into_iter().collect();
-                for o in early {
-                    match o.division_id.cmp(&division.division_id) {
-                        std::cmp::Ordering::Equal => self.take_order(o, out),
-                        std::cmp::Ordering::Greater => self.early.push_back(o),
-                        std::cmp::Ordering::Less => {}
-                    }
+                for o in self.feed.release(division.division_id) {
+                    self.take_order(o, out);
                 }
                 self.global_if_ready(now, false, out).await;
             }

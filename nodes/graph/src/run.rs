@@ -15,6 +15,7 @@ use v2x_ros::{
     topics, Logger, RosError, Shutdown, Topic, TypedPublisher, TypedSubscription, V2xNode,
 };
 
+use crate::division::FeedInput;
 use crate::outputs::{Level, Outputs};
 
 /// Reader history of every subscription: deep enough that a burst (one order per
@@ -345,9 +346,9 @@ impl Logic for crate::divider::GroupDivider {
 impl Logic for crate::agent::VehicleAgent {
     async fn handle(&mut self, event: Event, now: Instant) -> Outputs {
         match event {
-            Event::Map(m) => self.on_map(&m, now).await,
-            Event::States(m) => self.on_states(&m, now).await,
-            Event::Groups(m) => self.on_groups(&m, now).await,
+            Event::Map(m) => self.on_input(FeedInput::Map(&m), now).await,
+            Event::States(m) => self.on_input(FeedInput::States(&m), now).await,
+            Event::Groups(m) => self.on_input(FeedInput::Groups(&m), now).await,
             Event::Viewpoint(m) => self.on_viewpoint(&m, now).await,
             _ => Outputs::default(),
         }
@@ -362,9 +363,9 @@ impl Logic for crate::agent::VehicleAgent {
 impl Logic for crate::rsu::Rsu {
     async fn handle(&mut self, event: Event, now: Instant) -> Outputs {
         match event {
-            Event::Map(m) => self.on_map(&m, now).await,
-            Event::States(m) => self.on_states(&m, now).await,
-            Event::Groups(m) => self.on_groups(&m, now).await,
+            Event::Map(m) => self.on_input(FeedInput::Map(&m), now).await,
+            Event::States(m) => self.on_input(FeedInput::States(&m), now).await,
+            Event::Groups(m) => self.on_input(FeedInput::Groups(&m), now).await,
             Event::LocalOrder(m) => self.on_local_order(&m, now).await,
             _ => Outputs::default(),
         }

@@ -334,32 +334,3 @@ pub(crate) mod tests {
         assert_eq!(f.situation.vehicles.len(), 3);
     }
 }
-
-#[cfg(test)]
-mod timing {
-    use super::*;
-    use crate::testing::{map_msg, states_msg, Car};
-
-    #[test]
-    #[ignore = "prints timings"]
-    fn conflict_map_build_time() {
-        let cars: Vec<Car> = (0..8)
-            .map(|i| Car::new(&format!("c{i}"), (i % 4) as u8, ["left", "straight", "right"][i % 3], 40.0 + i as f64))
-            .collect();
-        for n in [2, 4, 8] {
-            let mut w = World::default();
-            w.set_map(&map_msg()).unwrap();
-            let t = std::time::Instant::now();
-            w.ingest(&states_msg(0, &cars[..n])).unwrap();
-            let first = t.elapsed();
-            let t = std::time::Instant::now();
-            w.ingest(&states_msg(1, &cars[..n])).unwrap();
-            eprintln!("{n} vehicles: first frame {first:?}, next {:?}", t.elapsed());
-            let f = w.latest().unwrap();
-            let g = v2x_core::grouping::GroupingOptions::default();
-            let t = std::time::Instant::now();
-            let groups = v2x_core::grouping::divide_groups(&f.states_of(&f.active), &g).unwrap();
-            eprintln!("  grouping {:?} -> {:?}", t.elapsed(), groups.groups);
-        }
-    }
-}
