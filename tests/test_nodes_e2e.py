@@ -46,10 +46,11 @@ def test_iign_episode_clears_every_vehicle_without_a_crash(tmp_path, domain_id, 
     b = s["bridge"]
     assert b["timeouts"] == 0 and b["defaulted_commands"] == 0, b
     assert b["ignored_commands"] == {}, b
-    # The nodes warned about nothing.
+    # The nodes warned about nothing (their own lines read "LEVEL [/node] ...").
     for log in g.log_dir.glob("*.log"):
         if log.name != "bridge.log":
-            assert "WARN" not in log.read_text(), log
+            warnings = [line for line in log.read_text().splitlines() if line.startswith("WARN [/")]
+            assert warnings == [], (log, warnings)
 
 
 def test_the_same_episode_twice_gives_the_same_trajectories(tmp_path, domain_id, bin_dir):
