@@ -15,6 +15,7 @@ use v2x_ros::{
     topics, Logger, RosError, Shutdown, Topic, TypedPublisher, TypedSubscription, V2xNode,
 };
 
+use crate::division::FeedInput;
 use crate::outputs::{Level, Outputs};
 
 /// Reader history of every subscription: deep enough that a burst (one order per
@@ -73,6 +74,19 @@ pub enum Output {
     Records,
     /// `/v2x/acceleration_commands`.
     Commands,
+}
+
+/// How long closing the node may take before the process exits anyway.
+const SHUTDOWN_GRACE: Duration = Duration::from_secs(2);
+
+/// Ends the process with status 1 if it is still running after `grace`: a DDS
+/// participant that hangs while closing must not leave the process behind.
+fn watchdog(grace: Duration) {
+    std::thread::spawn(move || {
+        std::thread::sleep(grace);
+        eprintln!("error: the node did not close within {grace:?}; exiting");
+        std::process::exit(1);
+    });
 }
 
 /// A node's logic, driven by the loop.
@@ -297,6 +311,7 @@ pub async fn run_node(
         publishers.publish(out, &logger, args.log_level);
     };
     logger.info(format_args!("shutting down ({reason})"));
+    watchdog(SHUTDOWN_GRACE);
     for t in &tasks {
         t.abort();
     }
@@ -331,9 +346,9 @@ impl Logic for crate::divider::GroupDivider {
 impl Logic for crate::agent::VehicleAgent {
     async fn handle(&mut self, event: Event, now: Instant) -> Outputs {
         match event {
-            Event::Map(m) => self.on_map(&m, now).await,
-            Event::States(m) => self.on_states(&m, now).await,
-            Event::Groups(m) => self.on_groups(&m, now).await,
+            Event::Map(m) => self.on_input(FeedInput::Map(&m), now).await,
+            Event::States(m) => self.on_input(FeedInput::States(&m), now).await,
+            Event::Groups(m) => self.on_input(FeedInput::Groups(&m), now).await,
             Event::Viewpoint(m) => self.on_viewpoint(&m, now).await,
             _ => Outputs::default(),
         }
@@ -348,9 +363,9 @@ impl Logic for crate::agent::VehicleAgent {
 impl Logic for crate::rsu::Rsu {
     async fn handle(&mut self, event: Event, now: Instant) -> Outputs {
         match event {
-            Event::Map(m) => self.on_map(&m, now).await,
-            Event::States(m) => self.on_states(&m, now).await,
-            Event::Groups(m) => self.on_groups(&m, now).await,
+            Event::Map(m) => self.on_input(FeedInput::Map(&m), now).await,
+            Event::States(m) => self.on_input(FeedInput::States(&m), now).await,
+            Event::Groups(m) => self.on_input(FeedInput::Groups(&m), now).await,
             Event::LocalOrder(m) => self.on_local_order(&m, now).await,
             _ => Outputs::default(),
         }
