@@ -20,7 +20,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use v2x_core::modes::{ivd_belief, DecisionOptions};
-use v2x_core::negotiation::{conclude, viewpoint_request, Reasoner, ReasonerError, ViewpointReply};
+use v2x_core::negotiation::{conclude, viewpoint_request, ReasonerError, ViewpointReply};
 use v2x_core::schedule::fcfs;
 use v2x_msgs::msg;
 
@@ -31,7 +31,7 @@ use crate::convert::{
 use crate::division::{DivisionFeed, FeedInput, Started};
 use crate::options::Mode;
 use crate::outputs::{Level, Outputs};
-use crate::reasoner::Transcribing;
+use crate::reasoner::{NodeReasoner, Transcribing};
 use crate::world::Frame;
 
 /// Options of a vehicle agent.
@@ -41,8 +41,12 @@ pub struct AgentOptions {
     pub mode: Mode,
     /// Negotiation, planner and IVD options.
     pub decision: DecisionOptions,
-    /// How long a coordinator waits for its members' viewpoints (wall time).
+    /// How long a coordinator waits for its members' viewpoints (wall time); also the
+    /// budget of the agent's own viewpoint or IVD belief.
     pub viewpoint_timeout: Duration,
+    /// Wall-time budget of the coordinator's negotiation once the viewpoints are in:
+    /// reasoner calls after it fail at once, so the 21-round fallback decides in time.
+    pub negotiation_deadline: Duration,
 }
 
 impl Default for AgentOptions {
@@ -51,6 +55,7 @@ impl Default for AgentOptions {
             mode: Mode::Iign,
             decision: DecisionOptions::default(),
             viewpoint_timeout: Duration::from_secs(1),
+            negotiation_deadline: Duration::from_secs(10),
         }
     }
 }
@@ -81,7 +86,7 @@ impl Coordination {
 pub struct VehicleAgent {
     id: String,
     opts: AgentOptions,
-    reasoner: Arc<dyn Reasoner>,
+    reasoner: NodeReasoner,
     feed: DivisionFeed<ViewpointIn>,
     coordinating: Option<Coordination>,
 }
@@ -98,11 +103,15 @@ impl std::fmt::Debug for VehicleAgent {
 
 impl VehicleAgent {
     /// The agent of vehicle `id`.
-    pub fn new(id: impl Into<String>, opts: AgentOptions, reasoner: Arc<dyn Reasoner>) -> Self {
+    pub fn new(
+        id: impl Into<String>,
+        opts: AgentOptions,
+        reasoner: impl Into<NodeReasoner>,
+    ) -> Self {
         Self {
             id: id.into(),
             opts,
-            reasoner,
+            reasoner: reasoner.into(),
             feed: DivisionFeed::default(),
             coordinating: None,
         }
@@ -230,14 +239,17 @@ impl VehicleAgent {
         }
         let situation = frame.situation.restrict(&members);
         let group_of = |id: &str| division.group_of(id).map_or(0, |g| g.id);
-        let (order, source) = match ivd_belief(
-            self.reasoner.as_ref(),
+        self.reasoner.set_budget(self.opts.viewpoint_timeout);
+        let belief = ivd_belief(
+            self.reasoner.get(),
             &self.id,
             &situation,
             &self.opts.decision,
         )
-        .await
-        {
+        .await;
+        self.reasoner
+            .publish_exchanges(&self.id, &frame.header.stamp, division.division_id, out);
+        let (order, source) = match belief {
             Ok((belief, _)) => (belief.order, OrderSource::Individual),
             Err(e) => {
                 out.warn(format!("own belief failed ({e}); first come, first served"));
@@ -300,7 +312,11 @@ impl VehicleAgent {
         let expects = !request.pairs.is_empty();
         let mut own = None;
         if expects {
-            match self.reasoner.viewpoint(&request).await {
+            self.reasoner.set_budget(self.opts.viewpoint_timeout);
+            let reply = self.reasoner.get().viewpoint(&request).await;
+            self.reasoner
+                .publish_exchanges(&self.id, &stamp, division.division_id, out);
+            match reply {
                 Ok(reply) => {
                     out.viewpoints.push(viewpoint_msg(
                         stamp,
@@ -368,7 +384,8 @@ impl VehicleAgent {
                 c.division_id, c.group.id, self.opts.viewpoint_timeout
             ));
         }
-        let transcribing = Transcribing::new(self.reasoner.as_ref());
+        let transcribing = Transcribing::new(self.reasoner.get());
+        self.reasoner.set_budget(self.opts.negotiation_deadline);
         let result = conclude(
             &transcribing,
             c.group.id as usize,
@@ -380,6 +397,8 @@ impl VehicleAgent {
         .await;
         let calls = transcribing.into_calls();
         let stamp = c.frame.header.stamp.clone();
+        self.reasoner
+            .publish_exchanges(&self.id, &stamp, c.division_id, out);
         let (order, source) = match result {
             Ok(outcome) => {
                 out.records.extend(intra_records(

@@ -4,6 +4,7 @@ use std::sync::Arc;
 
 use v2x_msgs::msg::{
     AccelerationCommandArray, GroupAssignment, NegotiationRecord, PassOrder, PassOrderViewpoint,
+    ReasonerExchange,
 };
 
 use crate::error::InputError;
@@ -33,6 +34,8 @@ pub struct Outputs {
     pub pass_orders: Vec<PassOrder>,
     /// Negotiation records.
     pub records: Vec<NegotiationRecord>,
+    /// LLM exchanges.
+    pub exchanges: Vec<ReasonerExchange>,
     /// Commands.
     pub commands: Vec<AccelerationCommandArray>,
     /// Lines to log.
@@ -66,6 +69,7 @@ impl Outputs {
         self.local_orders.extend(other.local_orders);
         self.pass_orders.extend(other.pass_orders);
         self.records.extend(other.records);
+        self.exchanges.extend(other.exchanges);
         self.commands.extend(other.commands);
         self.log.extend(other.log);
     }

@@ -14,14 +14,21 @@ use v2x_core::negotiation::{block_on, RuleReasoner};
 use v2x_msgs::msg;
 
 use crate::agent::{AgentOptions, VehicleAgent};
+use crate::convert::{exchange_from_msg, exchange_msg};
 use crate::divider::{DividerOptions, GroupDivider};
 use crate::division::FeedInput;
 use crate::options::Mode;
 use crate::planner::{ActionPlanner, PlannerNodeOptions};
+use crate::reasoner::NodeReasoner;
 use crate::rsu::{Rsu, RsuOptions};
 use crate::testing::{map_msg, states_msg, Car};
 use crate::world::World;
 use crate::Outputs;
+use v2x_llm::prompts::Prompts;
+use v2x_llm::{
+    ChatBackend, ChatReply, ChatRequest, Decision, Exchange, FinishReason, Grammar, LlmReasoner,
+    LlmResult, ReasonerOptions, Usage, Validation,
+};
 
 struct Graph {
     divider: GroupDivider,
@@ -29,6 +36,7 @@ struct Graph {
     rsu: Rsu,
     planner: ActionPlanner,
     records: Vec<msg::NegotiationRecord>,
+    exchanges: Vec<msg::ReasonerExchange>,
     pass_orders: Vec<msg::PassOrder>,
     groups: Vec<msg::GroupAssignment>,
     warnings: Vec<String>,
@@ -43,8 +51,14 @@ enum Msg {
 
 impl Graph {
     fn new(mode: Mode, ids: &[String]) -> Self {
+        let reasoner = Arc::new(RuleReasoner::with_planner(
+            DecisionOptions::default().planner,
+        ));
+        Self::with_reasoner(mode, ids, reasoner.into())
+    }
+
+    fn with_reasoner(mode: Mode, ids: &[String], reasoner: NodeReasoner) -> Self {
         let decision = DecisionOptions::default();
-        let reasoner = Arc::new(RuleReasoner::with_planner(decision.planner));
         let agent_opts = AgentOptions {
             mode,
             decision,
@@ -69,6 +83,7 @@ impl Graph {
                 decision,
                 ..PlannerNodeOptions::default()
             }),
+            exchanges: Vec::new(),
             records: Vec::new(),
             pass_orders: Vec::new(),
             groups: Vec::new(),
@@ -84,6 +99,7 @@ impl Graph {
             g.warnings
                 .extend(out.warnings().into_iter().map(String::from));
             g.records.extend(out.records);
+            g.exchanges.extend(out.exchanges);
             commands.extend(out.commands);
             queue.extend(out.groups.into_iter().map(Msg::Groups));
             queue.extend(out.viewpoints.into_iter().map(Msg::Viewpoint));
@@ -121,6 +137,17 @@ impl Graph {
             }
         }
         commands
+    }
+
+    /// Every node's timeout check at `now`.
+    fn tick(&mut self, now: Instant) -> Vec<msg::AccelerationCommandArray> {
+        let mut out = Outputs::default();
+        for a in &mut self.agents {
+            out.extend(block_on(a.on_tick(now)));
+        }
+        out.extend(block_on(self.rsu.on_tick(now)));
+        out.extend(self.planner.on_tick(now));
+        self.deliver(out, now)
     }
 
     /// The map, then the states: what the bridge sends.
@@ -175,12 +202,16 @@ struct Run {
 }
 
 /// Runs `mode` closed loop until every car is 30 m past the box (or 60 s).
-fn run(mode: Mode, mut cars: Vec<Car>) -> Run {
-    let map = Intersection::default();
+fn run(mode: Mode, cars: Vec<Car>) -> Run {
     let ids: Vec<String> = cars.iter().map(|c| c.id.clone()).collect();
-    let mut g = Graph::new(mode, &ids);
-    let now = Instant::now();
-    assert!(g.map(&map_msg(), now).is_empty());
+    run_graph(Graph::new(mode, &ids), cars)
+}
+
+fn run_graph(mut g: Graph, mut cars: Vec<Car>) -> Run {
+    let map = Intersection::default();
+    // Wall time: it passes only while the lock-step simulation waits for commands.
+    let mut wall = Instant::now();
+    assert!(g.map(&map_msg(), wall).is_empty());
     let route = |c: &Car| {
         let turn = match c.turn.as_str() {
             "left" => Turn::Left,
@@ -194,7 +225,12 @@ fn run(mode: Mode, mut cars: Vec<Car>) -> Run {
     let mut step = 0;
     while !cars.is_empty() && step < 600 {
         let states = states_msg(step, &cars);
-        let cmds = g.states(&states, now);
+        let mut cmds = g.states(&states, wall);
+        let waited_since = wall;
+        while cmds.is_empty() && wall - waited_since < Duration::from_secs(30) {
+            wall += Duration::from_millis(250);
+            cmds = g.tick(wall);
+        }
         assert_eq!(cmds.len(), 1, "step {step}: one command array");
         let c = &cmds[0];
         assert_eq!(c.step, step);
@@ -440,4 +476,100 @@ fn bad_input_is_reported_and_ignored() {
         .collect();
     assert_eq!(cmd_ids, ids.iter().map(String::as_str).collect::<Vec<_>>());
     assert!(out.warnings().iter().any(|w| w.contains("previous orders")));
+}
+
+/// A model that answers every request with `reply(schema)`.
+struct Scripted(fn(&serde_json::Value) -> String);
+
+#[async_trait::async_trait]
+impl ChatBackend for Scripted {
+    fn model(&self) -> &str {
+        "scripted"
+    }
+
+    async fn chat(&self, request: &ChatRequest) -> LlmResult<ChatReply> {
+        let schema = request
+            .json_schema
+            .as_ref()
+            .expect("every decision sends a schema");
+        Ok(ChatReply {
+            content: (self.0)(schema),
+            usage: Usage {
+                prompt_tokens: 10,
+                completion_tokens: 5,
+            },
+            latency: Duration::from_millis(1),
+            model: "scripted".into(),
+            finish_reason: FinishReason::Stop,
+        })
+    }
+}
+
+/// The shortest reply the schema allows: valid, but with no judgement at all.
+fn shortest_valid(schema: &serde_json::Value) -> String {
+    let grammar = Grammar::from_schema(schema).unwrap();
+    String::from_utf8(grammar.matcher().completion().unwrap()).unwrap()
+}
+
+fn llm_run(backend: Scripted) -> Run {
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    let _context = runtime.enter();
+    let llm = LlmReasoner::new(
+        Arc::new(backend),
+        Prompts::builtin().unwrap(),
+        ReasonerOptions::default(),
+    );
+    let cars = spawn_cars();
+    let ids: Vec<String> = cars.iter().map(|c| c.id.clone()).collect();
+    run_graph(Graph::with_reasoner(Mode::Iign, &ids, llm.into()), cars)
+}
+
+#[test]
+fn an_llm_that_answers_garbage_changes_nothing_about_safety() {
+    let r = llm_run(Scripted(|_| "<html>502</html>".to_owned()));
+    assert_eq!(r.cleared, 5, "after {} steps", r.steps);
+    assert_eq!(r.overlaps, 0);
+    assert!(!r.graph.exchanges.is_empty());
+    for m in &r.graph.exchanges {
+        let e = exchange_from_msg(m).unwrap();
+        assert!(matches!(e.validation, Validation::Invalid { .. }), "{e:?}");
+        assert_eq!(e.reply.as_deref(), Some("<html>502</html>"));
+        assert!(m.node == "rsu" || m.node.starts_with("cav"), "{}", m.node);
+        assert!(m.division_id >= 1);
+    }
+    // Every negotiation that needed the reasoner was settled by the fallback.
+    let settled: Vec<_> = r.graph.records.iter().filter(|x| x.settled).collect();
+    assert!(settled.iter().any(|x| x.fallback));
+    assert!(settled.iter().all(|x| x.fallback || x.request.is_empty()));
+}
+
+#[test]
+fn an_llm_that_answers_validly_is_published_and_planned_safely() {
+    let r = llm_run(Scripted(shortest_valid));
+    assert_eq!(r.cleared, 5, "after {} steps", r.steps);
+    assert_eq!(r.overlaps, 0);
+    let exchanges: Vec<Exchange> = r
+        .graph
+        .exchanges
+        .iter()
+        .map(|m| exchange_from_msg(m).unwrap())
+        .collect();
+    assert!(exchanges.iter().any(|e| e.validation == Validation::Valid));
+    for decision in [
+        Decision::Viewpoint,
+        Decision::Classify,
+        Decision::Resolve,
+        Decision::GlobalOrder,
+    ] {
+        assert!(
+            exchanges.iter().any(|e| e.decision == decision),
+            "no {decision:?} exchange"
+        );
+    }
+    for (m, e) in r.graph.exchanges.iter().zip(&exchanges) {
+        assert_eq!(
+            exchange_msg(m.header.stamp.clone(), &m.node, m.division_id, e),
+            *m
+        );
+    }
 }

@@ -14,7 +14,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use v2x_core::modes::DecisionOptions;
-use v2x_core::negotiation::{negotiate_global, GroupOrder, Reasoner};
+use v2x_core::negotiation::{negotiate_global, GroupOrder};
 use v2x_core::schedule::{fcfs, optimal, SearchOptions};
 use v2x_msgs::msg;
 
@@ -24,7 +24,7 @@ use crate::convert::{
 use crate::division::{DivisionFeed, FeedInput, Started};
 use crate::options::Mode;
 use crate::outputs::{Level, Outputs};
-use crate::reasoner::Transcribing;
+use crate::reasoner::{NodeReasoner, Transcribing};
 use crate::world::Frame;
 
 /// Options of the roadside unit.
@@ -38,6 +38,9 @@ pub struct RsuOptions {
     pub order_timeout: Duration,
     /// Limits of the optimal order's search.
     pub search: SearchOptions,
+    /// Wall-time budget of the inter-group negotiation: reasoner calls after it fail at
+    /// once, so the fallback decides in time.
+    pub negotiation_deadline: Duration,
 }
 
 impl Default for RsuOptions {
@@ -47,6 +50,7 @@ impl Default for RsuOptions {
             decision: DecisionOptions::default(),
             order_timeout: Duration::from_secs(2),
             search: SearchOptions::default(),
+            negotiation_deadline: Duration::from_secs(10),
         }
     }
 }
@@ -62,7 +66,7 @@ struct Pending {
 /// The roadside unit.
 pub struct Rsu {
     opts: RsuOptions,
-    reasoner: Arc<dyn Reasoner>,
+    reasoner: NodeReasoner,
     feed: DivisionFeed<OrderIn>,
     pending: Option<Pending>,
 }
@@ -78,10 +82,10 @@ impl std::fmt::Debug for Rsu {
 
 impl Rsu {
     /// A roadside unit.
-    pub fn new(opts: RsuOptions, reasoner: Arc<dyn Reasoner>) -> Self {
+    pub fn new(opts: RsuOptions, reasoner: impl Into<NodeReasoner>) -> Self {
         Self {
             opts,
-            reasoner,
+            reasoner: reasoner.into(),
             feed: DivisionFeed::default(),
             pending: None,
         }
@@ -263,7 +267,8 @@ impl Rsu {
                 d.division_id, self.opts.order_timeout
             ));
         }
-        let transcribing = Transcribing::new(self.reasoner.as_ref());
+        let transcribing = Transcribing::new(self.reasoner.get());
+        self.reasoner.set_budget(self.opts.negotiation_deadline);
         let result = negotiate_global(
             &transcribing,
             &groups,
@@ -273,6 +278,8 @@ impl Rsu {
         .await;
         let calls = transcribing.into_calls();
         let stamp = p.frame.header.stamp.clone();
+        self.reasoner
+            .publish_exchanges("rsu", &stamp, d.division_id, out);
         let entries = match result {
             Ok(outcome) => {
                 out.records.extend(inter_records(

@@ -72,6 +72,8 @@ pub enum Output {
     PassOrder,
     /// `/v2x/negotiation/records`.
     Records,
+    /// `/v2x/negotiation/exchanges`.
+    Exchanges,
     /// `/v2x/acceleration_commands`.
     Commands,
 }
@@ -176,6 +178,7 @@ struct Publishers {
     local_orders: Option<TypedPublisher<msg::PassOrder>>,
     pass_order: Option<TypedPublisher<msg::PassOrder>>,
     records: Option<TypedPublisher<msg::NegotiationRecord>>,
+    exchanges: Option<TypedPublisher<msg::ReasonerExchange>>,
     commands: Option<TypedPublisher<msg::AccelerationCommandArray>>,
 }
 
@@ -210,6 +213,9 @@ impl Publishers {
                 }
                 Output::PassOrder => p.pass_order = Some(node.publisher(&topics::PASS_ORDER)?),
                 Output::Records => p.records = Some(node.publisher(&topics::NEGOTIATION_RECORDS)?),
+                Output::Exchanges => {
+                    p.exchanges = Some(node.publisher(&topics::REASONER_EXCHANGES)?)
+                }
                 Output::Commands => {
                     p.commands = Some(node.publisher(&topics::ACCELERATION_COMMANDS)?)
                 }
@@ -231,6 +237,7 @@ impl Publishers {
         }
         send(&self.groups, out.groups, logger);
         send(&self.viewpoints, out.viewpoints, logger);
+        send(&self.exchanges, out.exchanges, logger);
         send(&self.records, out.records, logger);
         send(&self.local_orders, out.local_orders, logger);
         send(&self.pass_order, out.pass_orders, logger);

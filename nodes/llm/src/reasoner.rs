@@ -118,10 +118,14 @@ impl LlmReasoner {
     }
 
     /// An OpenAI-compatible server configured from the environment
-    /// ([`crate::http::HttpConfig::from_env`]): `--reasoner openai`. The call timeout
-    /// covers the backend's own retries.
+    /// ([`crate::http::HttpConfig::from_env`]): `--reasoner openai`.
     pub fn openai() -> LlmResult<Self> {
-        let config = crate::http::HttpConfig::from_env()?;
+        Self::openai_with(crate::http::HttpConfig::from_env()?)
+    }
+
+    /// An OpenAI-compatible server with `config`, the templates of
+    /// [`Prompts::from_env`] and a call timeout that covers the backend's own retries.
+    pub fn openai_with(config: crate::http::HttpConfig) -> LlmResult<Self> {
         let per_call = config.timeout * (config.max_retries + 1) + Duration::from_secs(10);
         let options = ReasonerOptions { call_timeout: per_call, ..ReasonerOptions::default() };
         let backend = crate::http::HttpBackend::new(config)?;

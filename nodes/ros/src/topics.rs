@@ -12,7 +12,7 @@ use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::QosProfile;
 use v2x_msgs::msg::{
     AccelerationCommandArray, EpisodeStatus, GroupAssignment, IntersectionMap, NegotiationRecord,
-    PassOrder, PassOrderViewpoint, VehicleStateArray,
+    PassOrder, PassOrderViewpoint, ReasonerExchange, VehicleStateArray,
 };
 use v2x_msgs::rosgraph_msgs::Clock;
 use v2x_msgs::RosMessage;
@@ -133,6 +133,11 @@ pub const LOCAL_ORDERS: Topic<PassOrder> =
 pub const NEGOTIATION_RECORDS: Topic<NegotiationRecord> =
     Topic::new("/v2x/negotiation/records", EVENT_QOS);
 
+/// vehicle_agent and rsu_negotiator -> recorder, experiment runner: every exchange of an
+/// LLM reasoner with its model (none with the rule reasoner).
+pub const REASONER_EXCHANGES: Topic<ReasonerExchange> =
+    Topic::new("/v2x/negotiation/exchanges", EVENT_QOS);
+
 /// rsu_negotiator -> planner: the global pass order in force.
 pub const PASS_ORDER: Topic<PassOrder> = Topic::new("/v2x/pass_order", LATCHED_QOS);
 
@@ -172,6 +177,7 @@ pub fn all() -> Vec<TopicInfo> {
         (&VIEWPOINTS).into(),
         (&LOCAL_ORDERS).into(),
         (&NEGOTIATION_RECORDS).into(),
+        (&REASONER_EXCHANGES).into(),
         (&PASS_ORDER).into(),
         (&ACCELERATION_COMMANDS).into(),
     ]

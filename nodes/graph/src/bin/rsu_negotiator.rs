@@ -23,6 +23,10 @@ struct Cli {
     /// found.
     #[arg(long, default_value_t = SearchOptions::default().max_nodes)]
     max_nodes: u64,
+    /// Wall seconds the inter-group negotiation may take; reasoner calls after that
+    /// fail and the fallback decides.
+    #[arg(long, default_value_t = RsuOptions::default().negotiation_deadline.as_secs_f64())]
+    negotiation_deadline: f64,
     #[command(flatten)]
     decision: DecisionArgs,
     #[command(flatten)]
@@ -36,6 +40,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
         mode: cli.decision.mode,
         decision,
         order_timeout: timeout("order-timeout", cli.order_timeout)?,
+        negotiation_deadline: timeout("negotiation-deadline", cli.negotiation_deadline)?,
         search: SearchOptions {
             max_nodes: cli.max_nodes,
         },
@@ -45,7 +50,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
         "/",
         "rsu_negotiator",
         &[Input::Map, Input::States, Input::Groups, Input::LocalOrders],
-        &[Output::PassOrder, Output::Records],
+        &[Output::PassOrder, Output::Records, Output::Exchanges],
         Rsu::new(opts, reasoner),
     )
     .await?;

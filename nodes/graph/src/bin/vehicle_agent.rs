@@ -21,6 +21,10 @@ struct Cli {
     /// abstains.
     #[arg(long, default_value_t = AgentOptions::default().viewpoint_timeout.as_secs_f64())]
     viewpoint_timeout: f64,
+    /// Wall seconds a coordinator's negotiation may take once the viewpoints are in;
+    /// reasoner calls after that fail and the fallback decides.
+    #[arg(long, default_value_t = AgentOptions::default().negotiation_deadline.as_secs_f64())]
+    negotiation_deadline: f64,
     #[command(flatten)]
     decision: DecisionArgs,
     /// Default namespace: /<vehicle-id>.
@@ -38,6 +42,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
         mode: cli.decision.mode,
         decision,
         viewpoint_timeout: timeout("viewpoint-timeout", cli.viewpoint_timeout)?,
+        negotiation_deadline: timeout("negotiation-deadline", cli.negotiation_deadline)?,
     };
     let agent = VehicleAgent::new(cli.vehicle_id.clone(), opts, reasoner);
     let namespace = format!("/{}", cli.vehicle_id);
@@ -46,7 +51,12 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
         &namespace,
         "vehicle_agent",
         &[Input::Map, Input::States, Input::Groups, Input::Viewpoints],
-        &[Output::Viewpoints, Output::LocalOrders, Output::Records],
+        &[
+            Output::Viewpoints,
+            Output::LocalOrders,
+            Output::Records,
+            Output::Exchanges,
+        ],
         agent,
     )
     .await?;
