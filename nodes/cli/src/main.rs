@@ -32,6 +32,9 @@ enum Command {
     Experiment(experiment::ExperimentArgs),
     /// Recorded bags: info, negotiation records as JSON lines, recovery.
     Bag(v2x_recorder::cli::BagArgs),
+    /// An OpenAI-compatible server (/v1/chat/completions, /v1/models) over the
+    /// embedded model, until SIGINT/SIGTERM.
+    LlmServe(v2x_llm::server::ServeArgs),
 }
 
 fn main() -> ExitCode {
@@ -52,6 +55,7 @@ fn main() -> ExitCode {
         Command::Negotiate(args) => negotiate::run(args),
         Command::Experiment(args) => experiment::run(args),
         Command::Bag(args) => args.run(&mut std::io::stdout().lock()).map_err(anyhow::Error::from),
+        Command::LlmServe(args) => args.run().map_err(anyhow::Error::from),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

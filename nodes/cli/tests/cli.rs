@@ -169,3 +169,12 @@ fn negotiate_accepts_the_example_scene() {
     }
     assert!(!v["conflicts"].as_array().unwrap().is_empty());
 }
+
+#[test]
+fn llm_serve_without_its_model_says_where_it_looked() {
+    fails_with(
+        &["llm-serve", "--addr", "127.0.0.1:0", "--model", "/nonexistent/model.gguf"],
+        "",
+        "/nonexistent/model.gguf",
+    );
+}

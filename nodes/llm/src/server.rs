@@ -42,6 +42,58 @@ pub async fn serve(addr: SocketAddr, backend: Arc<dyn ChatBackend>) -> LlmResult
     serve_listener(listener, backend, std::future::pending()).await
 }
 
+/// Options of `v2x llm-serve` (and of the crate's `v2x-llm-serve`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct ServeArgs {
+    /// Address to listen on.
+    #[arg(long, default_value = DEFAULT_ADDR)]
+    pub addr: SocketAddr,
+    /// GGUF model file (default: $V2X_LLM_MODEL_PATH or .cache/models/).
+    #[arg(long)]
+    pub model: Option<std::path::PathBuf>,
+    /// Inference threads (default: $CANDLE_NUM_THREADS, else 1).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+impl ServeArgs {
+    /// Loads the embedded model and serves it until SIGINT or SIGTERM. Call before any
+    /// other thread starts (it sets the inference thread count for candle).
+    ///
+    /// # Errors
+    /// The model does not load, the address cannot be bound, or the server fails.
+    pub fn run(&self) -> LlmResult<()> {
+        crate::embedded::set_threads_before_start(self.threads);
+        let runtime = tokio::runtime::Runtime::new()?;
+        runtime.block_on(async {
+            let path = self.model.clone().unwrap_or_else(crate::embedded::default_model_path);
+            let backend = crate::embedded::EmbeddedBackend::load(&path)?;
+            let listener = TcpListener::bind(self.addr).await?;
+            eprintln!(
+                "llm-serve: {} loaded from {}; listening on http://{}/v1",
+                backend.model(),
+                path.display(),
+                listener.local_addr()?
+            );
+            serve_listener(listener, Arc::new(backend), stop_signal()).await
+        })
+    }
+}
+
+/// Resolves on SIGINT or SIGTERM (or at once if they cannot be watched, after saying so).
+async fn stop_signal() {
+    use tokio::signal::unix::{signal, SignalKind};
+    match (signal(SignalKind::interrupt()), signal(SignalKind::terminate())) {
+        (Ok(mut int), Ok(mut term)) => {
+            tokio::select! {
+                _ = int.recv() => {}
+                _ = term.recv() => {}
+            }
+        }
+        (Err(e), _) | (_, Err(e)) => eprintln!("llm-serve: cannot watch SIGINT/SIGTERM ({e}); stopping"),
+    }
+}
+
 /// Serve on an already bound listener until `shutdown` resolves.
 pub async fn serve_listener(
     listener: TcpListener,
