@@ -4,10 +4,12 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::Context;
-use clap::Args;
+use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use v2x_core::kinematics::Limits;
-use v2x_experiment::graph::{EpisodeSpec, GraphConfig};
+use v2x_experiment::graph::{EpisodeSpec, GraphConfig, ReasonerSetup};
+use v2x_experiment::llm_server::LlmServer;
+use v2x_graph::ReasonerKind;
 use v2x_experiment::report::{append_jsonl, write_report};
 use v2x_experiment::runner::{run_all, RunOptions};
 use v2x_experiment::Grid;
@@ -23,9 +25,27 @@ pub struct ExperimentArgs {
     /// Seeds, e.g. 0-9.
     #[arg(long, default_value = "0-9")]
     pub seeds: String,
-    /// Reasoner of the negotiating nodes.
-    #[arg(long, default_value = "rule")]
-    pub reasoner: String,
+    /// Reasoner of the negotiating nodes: rule (deterministic, default), embedded (SmolLM2
+    /// served to every node by one `v2x llm-serve` this run starts), openai (a server at
+    /// --llm-url or $V2X_LLM_BASE_URL), replay (the transcripts of --replay-from).
+    #[arg(long, value_enum, default_value_t = ReasonerKind::Rule)]
+    pub reasoner: ReasonerKind,
+    /// openai: the server's base URL up to /v1 (default: the nodes' $V2X_LLM_BASE_URL).
+    #[arg(long)]
+    pub llm_url: Option<String>,
+    /// openai: the model name (default: the nodes' $V2X_LLM_MODEL).
+    #[arg(long)]
+    pub llm_model: Option<String>,
+    /// replay: the output directory of the run to replay (its episodes' exchanges.jsonl).
+    #[arg(long)]
+    pub replay_from: Option<PathBuf>,
+    /// LLM reasoners: wall seconds one negotiation may take (viewpoint, group, RSU); the
+    /// nodes' and the bridge's timeouts are nested above it, and the simulation waits.
+    #[arg(long, default_value_t = 120.0)]
+    pub llm_budget: f64,
+    /// embedded: inference threads of the model server.
+    #[arg(long, default_value_t = 2)]
+    pub llm_threads: usize,
     /// Output directory.
     #[arg(long, default_value = "runs/experiment")]
     pub out: PathBuf,
@@ -38,9 +58,9 @@ pub struct ExperimentArgs {
     /// First ROS domain id; job j uses domain_base + j.
     #[arg(long, default_value_t = 100)]
     pub domain_base: u16,
-    /// Wall-clock limit of one episode (s).
-    #[arg(long, default_value_t = 180.0)]
-    pub episode_timeout: f64,
+    /// Wall-clock limit of one episode (s); default 180, or 3600 with an LLM reasoner.
+    #[arg(long)]
+    pub episode_timeout: Option<f64>,
     /// Record every episode to a rosbag2 MCAP bag in its directory.
     #[arg(long)]
     pub record: bool,
@@ -72,29 +92,65 @@ fn parse_gif(spec: &str) -> anyhow::Result<Vec<EpisodeSpec>> {
         .collect()
 }
 
+/// The nodes' reasoner, and the model server this run keeps alive for them (embedded).
+fn reasoner_setup(args: &ExperimentArgs) -> anyhow::Result<(ReasonerSetup, Option<LlmServer>)> {
+    let only = |given: bool, option: &str, kind: &str| {
+        let name = args.reasoner.to_possible_value().map(|v| v.get_name().to_owned()).unwrap_or_default();
+        anyhow::ensure!(!given || name == kind, "{option} only applies to --reasoner {kind}");
+        Ok(())
+    };
+    only(args.llm_url.is_some(), "--llm-url", "openai")?;
+    only(args.llm_model.is_some(), "--llm-model", "openai")?;
+    only(args.replay_from.is_some(), "--replay-from", "replay")?;
+    Ok(match args.reasoner {
+        ReasonerKind::Rule => (ReasonerSetup::Rule, None),
+        ReasonerKind::Openai => {
+            (ReasonerSetup::Server { url: args.llm_url.clone(), model: args.llm_model.clone(), ours: false }, None)
+        }
+        ReasonerKind::Embedded => {
+            let exe = std::env::current_exe()?;
+            let server = LlmServer::start(&exe, args.llm_threads, &args.out.join("llm-serve.log"))?;
+            eprintln!("embedded model served at {} (log: {})", server.url(), args.out.join("llm-serve.log").display());
+            (ReasonerSetup::Server { url: Some(server.url()), model: None, ours: true }, Some(server))
+        }
+        ReasonerKind::Replay => {
+            let from = args.replay_from.clone().context("--reasoner replay needs --replay-from DIR (an earlier run's --out)")?;
+            anyhow::ensure!(from.join("episodes").is_dir(), "--replay-from {}: no episodes/ directory", from.display());
+            let same = from.canonicalize()? == args.out.canonicalize()?;
+            anyhow::ensure!(!same, "--replay-from must differ from --out (the replay writes its own transcripts)");
+            (ReasonerSetup::Replay { from }, None)
+        }
+        other => anyhow::bail!("--reasoner {other:?} is not supported by the experiment"),
+    })
+}
+
 pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     let grid = Grid::parse(&args.methods, &args.vehicles, &args.seeds)?;
     if let Some(dt) = args.dt_safe {
         anyhow::ensure!(dt.is_finite() && dt > 0.0, "--dt-safe must be a positive number of seconds");
     }
-    anyhow::ensure!(args.episode_timeout.is_finite() && args.episode_timeout > 0.0, "--episode-timeout must be positive");
+    let episode_timeout = args.episode_timeout.unwrap_or(if args.reasoner == ReasonerKind::Rule { 180.0 } else { 3600.0 });
+    anyhow::ensure!(episode_timeout.is_finite() && episode_timeout > 0.0, "--episode-timeout must be positive");
+    anyhow::ensure!(args.llm_budget.is_finite() && args.llm_budget > 0.0, "--llm-budget must be positive");
     let bin_dir = match &args.bin_dir {
         Some(d) => d.clone(),
         None => std::env::current_exe()?.parent().context("v2x has no directory")?.to_path_buf(),
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let (reasoner, _server) = reasoner_setup(args)?;
     let recorder = bin_dir.join("recorder");
     let opts = RunOptions {
         graph: GraphConfig {
             bin_dir,
             bridge: args.bridge.clone(),
-            reasoner: args.reasoner.clone(),
+            reasoner,
+            llm_budget_s: args.llm_budget,
             dt_safe: args.dt_safe,
             node_args: args.node_args.clone(),
             bridge_args: args.bridge_args.clone(),
         },
         out_dir: args.out.clone(),
-        episode_timeout: Duration::from_secs_f64(args.episode_timeout),
+        episode_timeout: Duration::from_secs_f64(episode_timeout),
         domain_base: args.domain_base,
         jobs: args.jobs,
         recorder: args.record.then_some(recorder),

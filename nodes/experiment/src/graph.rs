@@ -5,6 +5,27 @@ use std::path::{Path, PathBuf};
 
 use crate::grid::Method;
 
+/// The reasoner of the negotiating nodes (vehicle agents and RSU) and how they reach it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ReasonerSetup {
+    /// The deterministic rule reasoner.
+    Rule,
+    /// An OpenAI-compatible server at `url` (up to `/v1`; `None`: the nodes'
+    /// `V2X_LLM_BASE_URL`). `ours`: it is `v2x llm-serve`, which understands the schema
+    /// extensions (the run's own server for `--reasoner embedded`).
+    Server { url: Option<String>, model: Option<String>, ours: bool },
+    /// Every episode replays its transcript from an earlier run's directory:
+    /// `<from>/episodes/<episode>/exchanges.jsonl`.
+    Replay { from: PathBuf },
+}
+
+impl ReasonerSetup {
+    /// Whether an LLM (or its replay) answers: its calls are slow and transcribed.
+    pub fn is_llm(&self) -> bool {
+        !matches!(self, Self::Rule)
+    }
+}
+
 /// Where the executables are and what every node is told.
 #[derive(Debug, Clone)]
 pub struct GraphConfig {
@@ -12,8 +33,12 @@ pub struct GraphConfig {
     pub bin_dir: PathBuf,
     /// The bridge command (`.venv/bin/v2x-bridge`).
     pub bridge: PathBuf,
-    /// Reasoner of the negotiating nodes (`rule`, ...).
-    pub reasoner: String,
+    /// Reasoner of the negotiating nodes.
+    pub reasoner: ReasonerSetup,
+    /// LLM reasoners: wall seconds one negotiation (a vehicle's viewpoint, a group's or
+    /// the RSU's negotiation) may take; the nodes' and the bridge's timeouts are nested
+    /// above it, and the lock-step simulation waits meanwhile.
+    pub llm_budget_s: f64,
     /// Safety time gap (s); `None` keeps the nodes' default.
     pub dt_safe: Option<f64>,
     /// Extra arguments for every Rust node.
@@ -28,6 +53,8 @@ pub struct ProcessSpec {
     pub name: String,
     pub program: PathBuf,
     pub args: Vec<String>,
+    /// Environment beside the inherited one.
+    pub env: Vec<(String, String)>,
 }
 
 /// One episode of the graph.
@@ -36,6 +63,22 @@ pub struct EpisodeSpec {
     pub method: Method,
     pub vehicles: usize,
     pub seed: u64,
+}
+
+impl EpisodeSpec {
+    /// The directory name of the episode: method, vehicle count and seed.
+    pub fn name(&self) -> String {
+        format!("{}_n{}_s{}", self.method, self.vehicles, self.seed)
+    }
+}
+
+/// Where an episode's LLM exchanges go below an experiment's output directory.
+pub fn transcript_path(out_dir: &Path, episode: &EpisodeSpec) -> PathBuf {
+    out_dir.join("episodes").join(episode.name()).join("exchanges.jsonl")
+}
+
+fn strings<const N: usize>(items: [&str; N]) -> Vec<String> {
+    items.iter().map(|s| (*s).to_owned()).collect()
 }
 
 /// Vehicle ids as the bridge names them.
@@ -50,15 +93,60 @@ impl GraphConfig {
             args.extend(["--dt-safe".to_owned(), dt.to_string()]);
         }
         args.extend(extra.iter().cloned());
+        args.extend(self.llm_timeouts(binary));
         args.extend(self.node_args.iter().cloned());
-        ProcessSpec { name: name.to_owned(), program: self.bin_dir.join(binary), args }
+        let env = match &self.reasoner {
+            ReasonerSetup::Server { ours: true, .. } => vec![("V2X_LLM_SCHEMA_EXTENSIONS".to_owned(), "1".to_owned())],
+            _ => Vec::new(),
+        };
+        ProcessSpec { name: name.to_owned(), program: self.bin_dir.join(binary), args, env }
+    }
+
+    /// The reasoner options of a negotiating node in `episode`.
+    fn reasoner_args(&self, episode: &EpisodeSpec) -> Vec<String> {
+        match &self.reasoner {
+            ReasonerSetup::Rule => strings(["--reasoner", "rule"]),
+            ReasonerSetup::Server { url, model, .. } => {
+                let mut args = strings(["--reasoner", "openai"]);
+                if let Some(u) = url {
+                    args.extend(strings(["--llm-url", u]));
+                }
+                if let Some(m) = model {
+                    args.extend(strings(["--llm-model", m]));
+                }
+                args
+            }
+            ReasonerSetup::Replay { from } => {
+                let transcript = transcript_path(from, episode).display().to_string();
+                strings(["--reasoner", "replay", "--transcript", &transcript])
+            }
+        }
+    }
+
+    /// Timeouts for `binary` nested above the LLM budget `b`: a member's viewpoint and
+    /// a group's negotiation take up to `b` each, the RSU waits for both and then
+    /// negotiates for up to `b`, the planner waits for the RSU, the bridge for the
+    /// planner. Nothing for the rule reasoner (the nodes' defaults).
+    fn llm_timeouts(&self, binary: &str) -> Vec<String> {
+        if !self.reasoner.is_llm() {
+            return Vec::new();
+        }
+        let b = self.llm_budget_s;
+        let secs = |x: f64| format!("{x}");
+        match binary {
+            "vehicle_agent" => strings(["--viewpoint-timeout", &secs(b), "--negotiation-deadline", &secs(b)]),
+            "rsu_negotiator" => strings(["--order-timeout", &secs(2.0 * b + 10.0), "--negotiation-deadline", &secs(b)]),
+            "action_planner" => strings(["--order-timeout", &secs(3.0 * b + 20.0)]),
+            "bridge" => strings(["--step-timeout", &secs(3.0 * b + 40.0)]),
+            _ => Vec::new(),
+        }
     }
 
     /// The processes of one episode; the bridge is last, so it starts when the nodes
     /// are already discovering each other. `summary` is where the bridge writes the
     /// episode summary.
     pub fn processes(&self, episode: &EpisodeSpec, domain_id: u16, summary: &Path) -> Vec<ProcessSpec> {
-        let reasoner = vec!["--reasoner".to_owned(), self.reasoner.clone()];
+        let reasoner = self.reasoner_args(episode);
         let mut out = Vec::new();
         let planned = episode.method != Method::Idm;
         if planned {
@@ -85,8 +173,9 @@ impl GraphConfig {
             "--out".into(),
             summary.display().to_string(),
         ];
+        bridge_args.extend(self.llm_timeouts("bridge"));
         bridge_args.extend(self.bridge_args.iter().cloned());
-        out.push(ProcessSpec { name: "bridge".into(), program: self.bridge.clone(), args: bridge_args });
+        out.push(ProcessSpec { name: "bridge".into(), program: self.bridge.clone(), args: bridge_args, env: Vec::new() });
         out
     }
 }
@@ -99,7 +188,8 @@ mod tests {
         GraphConfig {
             bin_dir: "/bin".into(),
             bridge: "/venv/bin/v2x-bridge".into(),
-            reasoner: "rule".into(),
+            reasoner: ReasonerSetup::Rule,
+            llm_budget_s: 60.0,
             dt_safe: Some(2.0),
             node_args: vec![],
             bridge_args: vec![],
@@ -126,5 +216,36 @@ mod tests {
         assert!(idm[0].args.windows(2).any(|w| w == ["--mode", "idm"]));
         let fcfs = config().processes(&EpisodeSpec { method: Method::Fcfs, vehicles: 4, seed: 0 }, 1, Path::new("e.json"));
         assert!(fcfs.iter().all(|p| !p.name.starts_with("vehicle_agent")));
+    }
+
+    #[test]
+    fn llm_reasoners_get_nested_timeouts_and_replay_its_own_episode() {
+        let served = GraphConfig {
+            reasoner: ReasonerSetup::Server { url: Some("http://127.0.0.1:9/v1".into()), model: None, ours: true },
+            ..config()
+        };
+        let ep = EpisodeSpec { method: Method::Iign, vehicles: 2, seed: 3 };
+        let p = served.processes(&ep, 1, Path::new("e.json"));
+        let arg = |p: &ProcessSpec, flag: &str| -> f64 {
+            let i = p.args.iter().position(|a| a == flag).unwrap_or_else(|| panic!("{} has no {flag}", p.name));
+            p.args[i + 1].parse().unwrap()
+        };
+        let by_name = |n: &str| p.iter().find(|p| p.name == n).unwrap();
+        let agent = by_name("vehicle_agent_cav0");
+        assert!(agent.args.windows(2).any(|w| w == ["--reasoner", "openai"]));
+        assert!(agent.env.contains(&("V2X_LLM_SCHEMA_EXTENSIONS".into(), "1".into())));
+        let viewpoint = arg(agent, "--viewpoint-timeout");
+        let rsu_wait = arg(by_name("rsu_negotiator"), "--order-timeout");
+        let planner_wait = arg(by_name("action_planner"), "--order-timeout");
+        let step = arg(by_name("bridge"), "--step-timeout");
+        assert!(viewpoint + arg(agent, "--negotiation-deadline") < rsu_wait);
+        assert!(rsu_wait + arg(by_name("rsu_negotiator"), "--negotiation-deadline") < planner_wait);
+        assert!(planner_wait < step);
+
+        let replay = GraphConfig { reasoner: ReasonerSetup::Replay { from: "/runs/a".into() }, ..config() };
+        let p = replay.processes(&ep, 1, Path::new("e.json"));
+        let want = "/runs/a/episodes/iign_n2_s3/exchanges.jsonl";
+        assert!(p[1].args.windows(2).any(|w| w == ["--transcript", want]), "{:?}", p[1].args);
+        assert!(config().processes(&ep, 1, Path::new("e.json")).iter().all(|p| !p.args.iter().any(|a| a.contains("timeout"))));
     }
 }

@@ -6,6 +6,7 @@ pub mod evaluate;
 pub mod figures;
 pub mod graph;
 pub mod grid;
+pub mod llm_server;
 pub mod observer;
 pub mod record;
 pub mod report;

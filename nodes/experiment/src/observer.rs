@@ -4,7 +4,9 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use v2x_ros::v2x_msgs::msg::{GroupAssignment, NegotiationRecord, PassOrder, PassOrderViewpoint};
+use v2x_graph::convert::exchange_from_msg;
+use v2x_llm::Exchange;
+use v2x_ros::v2x_msgs::msg::{GroupAssignment, NegotiationRecord, PassOrder, PassOrderViewpoint, ReasonerExchange};
 use v2x_ros::{context_on_domain, topics, RosError, V2xNode};
 
 use crate::record::GroupRounds;
@@ -17,6 +19,8 @@ pub struct Observation {
     pub records: Vec<NegotiationRecord>,
     pub viewpoints: usize,
     pub individual_orders: usize,
+    /// LLM exchanges, as received.
+    pub exchanges: Vec<ReasonerExchange>,
 }
 
 impl Observation {
@@ -46,6 +50,17 @@ impl Observation {
         out
     }
 
+    /// The LLM exchanges as transcript entries (what `--reasoner replay` reads).
+    ///
+    /// # Errors
+    /// A malformed exchange message, named by its node and position.
+    pub fn transcript(&self) -> Result<Vec<Exchange>, String> {
+        self.exchanges
+            .iter()
+            .map(|m| exchange_from_msg(m).map_err(|e| format!("exchange {} of {}: {e}", m.seq, m.node)))
+            .collect()
+    }
+
     /// Reasoner calls: every viewpoint, every individual decision, and every record of a
     /// decision taken by a reasoner (one with a request).
     pub fn reasoner_calls(&self) -> u32 {
@@ -62,6 +77,7 @@ pub async fn observe(domain_id: u16, stop: impl std::future::Future<Output = ()>
     let records = node.subscription(&topics::NEGOTIATION_RECORDS)?;
     let viewpoints = node.subscription(&topics::VIEWPOINTS)?;
     let local = node.subscription(&topics::LOCAL_ORDERS)?;
+    let exchanges = node.subscription(&topics::REASONER_EXCHANGES)?;
     node.start_spinner()?;
     let mut seen = Observation::default();
     let mut stop = std::pin::pin!(stop);
@@ -70,13 +86,14 @@ pub async fn observe(domain_id: u16, stop: impl std::future::Future<Output = ()>
             () = &mut stop => break,
             m = groups.recv() => if let Ok(g) = m { note_division(&mut seen, &g) },
             m = records.recv() => if let Ok(r) = m { seen.records.push(r) },
+            m = exchanges.recv() => if let Ok(x) = m { seen.exchanges.push(x) },
             m = viewpoints.recv() => if let Ok::<PassOrderViewpoint, _>(_) = m { seen.viewpoints += 1 },
             m = local.recv() => if let Ok::<PassOrder, _>(o) = m {
                 if o.source == PassOrder::SOURCE_INDIVIDUAL { seen.individual_orders += 1 }
             },
         }
     }
-    drop((groups, records, viewpoints, local));
+    drop((groups, records, viewpoints, local, exchanges));
     tokio::time::sleep(Duration::from_millis(10)).await;
     node.shutdown().await;
     Ok(seen)
@@ -112,7 +129,7 @@ mod tests {
                 record(1, NegotiationRecord::LEVEL_INTER_GROUP, 0, 1, true),
             ],
             viewpoints: 3,
-            individual_orders: 0,
+            ..Observation::default()
         };
         let r = seen.rounds();
         assert_eq!(r.len(), 3);

@@ -1,6 +1,7 @@
 //! One line of `episodes.jsonl`.
 
 use serde::{Deserialize, Serialize};
+use v2x_llm::{Exchange, Validation};
 
 /// Post-encroachment time of one conflicting pair at one conflict point.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -25,6 +26,44 @@ pub struct GroupRounds {
     pub fallback: bool,
 }
 
+/// What an LLM reasoner did in one episode, from its exchanges.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LlmUse {
+    /// Calls to the model.
+    pub calls: u32,
+    /// Calls whose reply was usable.
+    pub valid: u32,
+    /// Calls whose reply could not be used (not JSON, schema, unknown ids).
+    pub invalid: u32,
+    /// Calls with no reply (timeout, HTTP error, deadline).
+    pub failed: u32,
+    pub prompt_tokens: u64,
+    pub completion_tokens: u64,
+    /// Wall seconds per call.
+    pub latency_mean_s: Option<f64>,
+    pub latency_max_s: Option<f64>,
+}
+
+impl LlmUse {
+    pub fn of(exchanges: &[Exchange]) -> Self {
+        let mut u = Self { calls: exchanges.len() as u32, ..Self::default() };
+        for e in exchanges {
+            match e.validation {
+                Validation::Valid => u.valid += 1,
+                Validation::Invalid { .. } => u.invalid += 1,
+                Validation::Failed { .. } => u.failed += 1,
+            }
+            u.prompt_tokens += u64::from(e.prompt_tokens);
+            u.completion_tokens += u64::from(e.completion_tokens);
+            u.latency_max_s = Some(u.latency_max_s.map_or(e.latency_s, |m| m.max(e.latency_s)));
+        }
+        if !exchanges.is_empty() {
+            u.latency_mean_s = Some(exchanges.iter().map(|e| e.latency_s).sum::<f64>() / exchanges.len() as f64);
+        }
+        u
+    }
+}
+
 /// The outcome of one episode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeRecord {
@@ -47,6 +86,9 @@ pub struct EpisodeRecord {
     pub rounds: Vec<GroupRounds>,
     pub fallbacks: u32,
     pub reasoner_calls: u32,
+    /// LLM calls, tokens and latency (LLM reasoners only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub llm: Option<LlmUse>,
     /// Simulated seconds.
     pub sim_s: f64,
     /// Wall-clock seconds.
@@ -71,6 +113,7 @@ impl EpisodeRecord {
             rounds: Vec::new(),
             fallbacks: 0,
             reasoner_calls: 0,
+            llm: None,
             sim_s: 0.0,
             wall_s,
         }

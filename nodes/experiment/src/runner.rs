@@ -11,9 +11,11 @@ use std::time::{Duration, Instant};
 use v2x_core::kinematics::Limits;
 
 use crate::evaluate::evaluate;
-use crate::graph::{EpisodeSpec, GraphConfig, ProcessSpec};
+use v2x_llm::transcript::write_jsonl;
+
+use crate::graph::{transcript_path, EpisodeSpec, GraphConfig, ProcessSpec, ReasonerSetup};
 use crate::observer::{observe, Observation};
-use crate::record::EpisodeRecord;
+use crate::record::{EpisodeRecord, LlmUse};
 use crate::supervisor::Supervisor;
 
 /// How to run episodes.
@@ -36,15 +38,10 @@ pub struct RunOptions {
     pub limits: Limits,
 }
 
-/// The directory name of an episode: method, vehicle count and seed.
-pub fn episode_name(e: &EpisodeSpec) -> String {
-    format!("{}_n{}_s{}", e.method, e.vehicles, e.seed)
-}
-
 /// Runs one episode on `domain_id` and evaluates it.
 pub fn run_episode(opts: &RunOptions, episode: &EpisodeSpec, domain_id: u16) -> EpisodeRecord {
     let started = Instant::now();
-    let dir = opts.out_dir.join("episodes").join(episode_name(episode));
+    let dir = opts.out_dir.join("episodes").join(episode.name());
     let outcome = run_in(opts, episode, domain_id, &dir);
     let wall_s = started.elapsed().as_secs_f64();
     match outcome {
@@ -68,9 +65,14 @@ fn run_in(opts: &RunOptions, episode: &EpisodeSpec, domain_id: u16, dir: &Path) 
         }
     }
     if let Some(recorder) = &opts.recorder {
-        let bag = dir.join(format!("bag_{}", episode_name(episode)));
+        let bag = dir.join(format!("bag_{}", episode.name()));
         let _ = std::fs::remove_dir_all(&bag); // the recorder refuses to overwrite
-        let spec = ProcessSpec { name: "recorder".into(), program: recorder.clone(), args: vec!["--output".into(), bag.display().to_string()] };
+        let spec = ProcessSpec {
+            name: "recorder".into(),
+            program: recorder.clone(),
+            args: vec!["--output".into(), bag.display().to_string()],
+            env: Vec::new(),
+        };
         processes.insert(0, spec);
     }
 
@@ -84,10 +86,17 @@ fn run_in(opts: &RunOptions, episode: &EpisodeSpec, domain_id: u16, dir: &Path) 
         .map_err(|e| format!("observer: {e}"))
     });
 
-    let env = vec![("ROS_DOMAIN_ID".to_owned(), domain_id.to_string())];
+    if let ReasonerSetup::Replay { from } = &opts.graph.reasoner {
+        let transcript = transcript_path(from, episode);
+        if !transcript.is_file() {
+            return Err(format!("nothing to replay: no {}", transcript.display()));
+        }
+    }
     let mut supervisor = Supervisor::new();
     let mut bridge = None;
     for p in &processes {
+        let mut env = vec![("ROS_DOMAIN_ID".to_owned(), domain_id.to_string())];
+        env.extend(p.env.iter().cloned());
         let index = supervisor.spawn(&p.name, &p.program, &p.args, &env, &logs).map_err(|e| e.to_string())?;
         if p.name == "bridge" {
             bridge = Some(index);
@@ -121,6 +130,14 @@ fn run_in(opts: &RunOptions, episode: &EpisodeSpec, domain_id: u16, dir: &Path) 
     }
     let observation = observation?;
     let rounds = observation.rounds();
+    let llm = if opts.graph.reasoner.is_llm() {
+        let transcript = observation.transcript()?;
+        let path = transcript_path(&opts.out_dir, episode);
+        write_jsonl(&path, &transcript).map_err(|e| format!("writing {}: {e}", path.display()))?;
+        Some(LlmUse::of(&transcript))
+    } else {
+        None
+    };
     Ok(EpisodeRecord {
         method: episode.method.name().to_owned(),
         vehicles: episode.vehicles,
@@ -135,6 +152,7 @@ fn run_in(opts: &RunOptions, episode: &EpisodeSpec, domain_id: u16, dir: &Path) 
         mean_delay: metrics.mean_delay,
         fallbacks: rounds.iter().filter(|r| r.fallback).count() as u32,
         reasoner_calls: observation.reasoner_calls(),
+        llm,
         rounds,
         sim_s: metrics.sim_s,
         wall_s: 0.0,

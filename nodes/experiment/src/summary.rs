@@ -7,7 +7,7 @@ use std::fmt::Write;
 use serde::Serialize;
 
 use crate::grid::Method;
-use crate::record::EpisodeRecord;
+use crate::record::{EpisodeRecord, LlmUse};
 
 /// Mean, minimum, maximum and count of a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -79,8 +79,48 @@ pub struct Cell {
     pub mean_delay: Option<Stat>,
     pub fallbacks: u32,
     pub reasoner_calls: Option<Stat>,
+    /// LLM reasoners: model calls, tokens and latency.
+    pub llm: Option<LlmCell>,
     pub wall_s: Option<Stat>,
     pub failures: Vec<String>,
+}
+
+/// What an LLM reasoner did over the completed episodes of a cell.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LlmCell {
+    pub calls: u32,
+    /// Share of calls with a usable reply.
+    pub valid_rate: Option<f64>,
+    pub invalid: u32,
+    pub failed: u32,
+    /// Tokens per episode.
+    pub prompt_tokens: Option<Stat>,
+    pub completion_tokens: Option<Stat>,
+    /// Mean seconds per call, over all calls.
+    pub latency_mean_s: Option<f64>,
+    pub latency_max_s: Option<f64>,
+}
+
+impl LlmCell {
+    fn of(episodes: &[&EpisodeRecord]) -> Option<Self> {
+        let uses: Vec<&LlmUse> = episodes.iter().filter_map(|e| e.llm.as_ref()).collect();
+        if uses.is_empty() {
+            return None;
+        }
+        let calls: u32 = uses.iter().map(|u| u.calls).sum();
+        let valid: u32 = uses.iter().map(|u| u.valid).sum();
+        let latency_sum: f64 = uses.iter().filter_map(|u| u.latency_mean_s.map(|m| m * f64::from(u.calls))).sum();
+        Some(Self {
+            calls,
+            valid_rate: (calls > 0).then(|| f64::from(valid) / f64::from(calls)),
+            invalid: uses.iter().map(|u| u.invalid).sum(),
+            failed: uses.iter().map(|u| u.failed).sum(),
+            prompt_tokens: Stat::of(uses.iter().map(|u| u.prompt_tokens as f64)),
+            completion_tokens: Stat::of(uses.iter().map(|u| u.completion_tokens as f64)),
+            latency_mean_s: (calls > 0).then(|| latency_sum / f64::from(calls)),
+            latency_max_s: uses.iter().filter_map(|u| u.latency_max_s).reduce(f64::max),
+        })
+    }
 }
 
 /// Negotiation rounds of one method for one group size (a row of Table II).
@@ -143,6 +183,7 @@ fn cell(method: Method, vehicles: usize, eps: &[&EpisodeRecord]) -> Cell {
         mean_delay: Stat::of(done.iter().filter_map(|e| e.mean_delay)),
         fallbacks: done.iter().map(|e| e.fallbacks).sum(),
         reasoner_calls: Stat::of(done.iter().map(|e| f64::from(e.reasoner_calls))),
+        llm: LlmCell::of(&done),
         wall_s: Stat::of(eps.iter().map(|e| e.wall_s)),
         failures: eps
             .iter()
@@ -194,6 +235,28 @@ impl Summary {
                 r.rounds.min,
                 r.rounds.max
             );
+        }
+        if self.cells.iter().any(|c| c.llm.is_some()) {
+            md.push_str("\n## LLM reasoner\n\n");
+            md.push_str("| method | vehicles | calls | valid | invalid | failed | prompt tokens / episode | completion tokens / episode | latency mean / max (s) |\n");
+            md.push_str("|---|---|---|---|---|---|---|---|---|\n");
+            for c in &self.cells {
+                let Some(l) = &c.llm else { continue };
+                let _ = writeln!(
+                    md,
+                    "| {} | {} | {} | {} | {} | {} | {} | {} | {} / {} |",
+                    c.method.label(),
+                    c.vehicles,
+                    l.calls,
+                    l.valid_rate.map_or("-".to_owned(), |r| format!("{:.0}%", 100.0 * r)),
+                    l.invalid,
+                    l.failed,
+                    opt(l.prompt_tokens.map(|s| s.mean), 0),
+                    opt(l.completion_tokens.map(|s| s.mean), 0),
+                    opt(l.latency_mean_s, 2),
+                    opt(l.latency_max_s, 2),
+                );
+            }
         }
         let failures: Vec<String> = self
             .cells
@@ -247,5 +310,22 @@ mod tests {
         let md = s.markdown();
         assert!(md.contains("| I&IGN | 4 | 4 | 1 | 50% | 33% |"), "{md}");
         assert!(md.contains("seed 3: bridge timed out"));
+        assert!(c.llm.is_none() && !md.contains("LLM reasoner"));
+    }
+
+    #[test]
+    fn llm_use_adds_up_over_calls() {
+        let mut a = episode("ign", 2, 0, false, &[2.0]);
+        a.llm = Some(LlmUse { calls: 3, valid: 2, invalid: 1, failed: 0, prompt_tokens: 300, completion_tokens: 30, latency_mean_s: Some(2.0), latency_max_s: Some(3.0) });
+        let mut b = episode("ign", 2, 1, false, &[2.0]);
+        b.llm = Some(LlmUse { calls: 1, valid: 0, invalid: 0, failed: 1, prompt_tokens: 100, completion_tokens: 0, latency_mean_s: Some(6.0), latency_max_s: Some(6.0) });
+        let s = summarize(&[Method::Ign], &[a, b]);
+        let l = s.cells[0].llm.as_ref().unwrap();
+        assert_eq!((l.calls, l.invalid, l.failed), (4, 1, 1));
+        assert_eq!(l.valid_rate, Some(0.5));
+        assert_eq!(l.latency_mean_s, Some(3.0)); // (3 * 2 + 1 * 6) / 4
+        assert_eq!(l.latency_max_s, Some(6.0));
+        assert_eq!(l.prompt_tokens.unwrap().mean, 200.0);
+        assert!(s.markdown().contains("| IGN | 2 | 4 | 50% | 1 | 1 | 200 | 15 | 3.00 / 6.00 |"), "{}", s.markdown());
     }
 }
