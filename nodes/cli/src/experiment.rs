@@ -41,7 +41,8 @@ pub struct ExperimentArgs {
     /// Wall-clock limit of one episode (s).
     #[arg(long, default_value_t = 180.0)]
     pub episode_timeout: f64,
-    /// Record every episode to a rosbag2 MCAP bag in its directory.
+    /// Record every episode to a rosbag2 MCAP bag in its directory:
+    /// `episodes/<method>_n<N>_s<seed>/bag_<method>_n<N>_s<seed>/`.
     #[arg(long)]
     pub record: bool,
     /// Render these episodes to GIF: `method:vehicles:seed`, comma separated.
@@ -84,6 +85,9 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let recorder = bin_dir.join("recorder");
+    if args.record {
+        anyhow::ensure!(recorder.is_file(), "--record: no recorder executable at {}", recorder.display());
+    }
     let opts = RunOptions {
         graph: GraphConfig {
             bin_dir,

@@ -41,6 +41,17 @@ pub fn episode_name(e: &EpisodeSpec) -> String {
     format!("{}_n{}_s{}", e.method, e.vehicles, e.seed)
 }
 
+/// The bag directory of an episode (inside its directory): `bag_<method>_n<N>_s<seed>`.
+pub fn bag_name(e: &EpisodeSpec) -> String {
+    format!("bag_{}", episode_name(e))
+}
+
+/// The recorder's process and log name.
+const RECORDER: &str = "recorder";
+
+/// How long the recorder may take to finish the bag after SIGINT.
+const RECORDER_GRACE: Duration = Duration::from_secs(20);
+
 /// Runs one episode on `domain_id` and evaluates it.
 pub fn run_episode(opts: &RunOptions, episode: &EpisodeSpec, domain_id: u16) -> EpisodeRecord {
     let started = Instant::now();
@@ -68,9 +79,10 @@ fn run_in(opts: &RunOptions, episode: &EpisodeSpec, domain_id: u16, dir: &Path) 
         }
     }
     if let Some(recorder) = &opts.recorder {
-        let bag = dir.join(format!("bag_{}", episode_name(episode)));
+        let bag = dir.join(bag_name(episode));
         let _ = std::fs::remove_dir_all(&bag); // the recorder refuses to overwrite
-        let spec = ProcessSpec { name: "recorder".into(), program: recorder.clone(), args: vec!["--output".into(), bag.display().to_string()] };
+        // First, so that it is listening before the bridge's first step.
+        let spec = ProcessSpec { name: RECORDER.into(), program: recorder.clone(), args: vec!["--output".into(), bag.display().to_string()] };
         processes.insert(0, spec);
     }
 
@@ -86,11 +98,13 @@ fn run_in(opts: &RunOptions, episode: &EpisodeSpec, domain_id: u16, dir: &Path) 
 
     let env = vec![("ROS_DOMAIN_ID".to_owned(), domain_id.to_string())];
     let mut supervisor = Supervisor::new();
-    let mut bridge = None;
+    let (mut bridge, mut recorder) = (None, None);
     for p in &processes {
         let index = supervisor.spawn(&p.name, &p.program, &p.args, &env, &logs).map_err(|e| e.to_string())?;
-        if p.name == "bridge" {
-            bridge = Some(index);
+        match p.name.as_str() {
+            "bridge" => bridge = Some(index),
+            RECORDER => recorder = Some(index),
+            _ => {}
         }
     }
     let bridge = bridge.ok_or("no bridge in the graph")?;
@@ -109,9 +123,20 @@ fn run_in(opts: &RunOptions, episode: &EpisodeSpec, domain_id: u16, dir: &Path) 
     };
     std::thread::sleep(Duration::from_millis(300)); // the last records in flight
     let _ = stop_tx.send(()); // the observer may already have failed; join tells
+    // The recorder last, with SIGINT, so that it has everything and finishes the bag.
+    let recorded = recorder.map(|r| {
+        supervisor.stop_all_but(r);
+        supervisor.stop(r, libc::SIGINT, RECORDER_GRACE)
+    });
     supervisor.stop_all();
     let observation = observer.join().map_err(|_| "observer panicked".to_owned())?;
     let status = ended?;
+    match recorded {
+        Some(Ok(s)) if s.success() => {}
+        Some(Ok(s)) => return Err(format!("recorder failed ({s}); see {}", logs.join(format!("{RECORDER}.log")).display())),
+        Some(Err(e)) => return Err(format!("stopping the recorder: {e}")),
+        None => {}
+    }
 
     let text = std::fs::read_to_string(&summary_path)
         .map_err(|e| format!("bridge ({status}) wrote no summary {}: {e}", summary_path.display()))?;

@@ -83,16 +83,41 @@ impl Supervisor {
         Ok(None)
     }
 
+    /// Sends `signal` to process `index` if it still runs and waits up to `grace` for it
+    /// to exit (SIGKILL after that); returns its exit status. The process stays in the
+    /// set: stopping it again returns the same status.
+    pub fn stop(&mut self, index: usize, signal: libc::c_int, grace: Duration) -> io::Result<ExitStatus> {
+        self.stop_where(|i| i == index, signal, grace);
+        self.processes[index].child.wait()
+    }
+
+    /// SIGTERM to every live process except `keep`, SIGKILL to those still alive after
+    /// [`GRACE`]; `keep` runs on (to be stopped last, e.g. a recorder that should see
+    /// everything the others send).
+    pub fn stop_all_but(&mut self, keep: usize) {
+        self.stop_where(|i| i != keep, libc::SIGTERM, GRACE);
+    }
+
     /// SIGTERM to every live process, SIGKILL to those still alive after [`GRACE`].
     pub fn stop_all(&mut self) {
-        for p in &mut self.processes {
-            if matches!(p.child.try_wait(), Ok(None)) {
+        self.stop_where(|_| true, libc::SIGTERM, GRACE);
+        self.processes.clear();
+    }
+
+    /// Signals the picked live processes at once, then waits for them together until
+    /// `grace` has passed, kills the rest and reaps them all.
+    fn stop_where(&mut self, pick: impl Fn(usize) -> bool, signal: libc::c_int, grace: Duration) {
+        for (i, p) in self.processes.iter_mut().enumerate() {
+            if pick(i) && matches!(p.child.try_wait(), Ok(None)) {
                 // SAFETY: plain kill(2) on a child we own and have not reaped.
-                unsafe { libc::kill(p.child.id() as libc::pid_t, libc::SIGTERM) };
+                unsafe { libc::kill(p.child.id() as libc::pid_t, signal) };
             }
         }
-        let deadline = Instant::now() + GRACE;
-        for p in &mut self.processes {
+        let deadline = Instant::now() + grace;
+        for (i, p) in self.processes.iter_mut().enumerate() {
+            if !pick(i) {
+                continue;
+            }
             while matches!(p.child.try_wait(), Ok(None)) && Instant::now() < deadline {
                 std::thread::sleep(Duration::from_millis(20));
             }
@@ -101,7 +126,6 @@ impl Supervisor {
             }
             let _ = p.child.wait();
         }
-        self.processes.clear();
     }
 }
 
@@ -134,6 +158,26 @@ mod tests {
         drop(s);
         // The sleeper is gone (kill(pid, 0) fails with ESRCH once reaped).
         assert_ne!(unsafe { libc::kill(pid as libc::pid_t, 0) }, 0);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn stops_one_process_last_with_its_own_signal() {
+        let dir = std::env::temp_dir().join(format!("v2x-supervisor-last-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut s = Supervisor::new();
+        // Exits 7 on SIGINT only (SIGTERM would kill it with status "signal 15").
+        let script = "trap 'exit 7' INT; while :; do sleep 0.05; done".to_owned();
+        let last = s.spawn("last", Path::new("/bin/sh"), &["-c".into(), script], &[], &dir).unwrap();
+        let other = s.spawn("other", Path::new("/bin/sleep"), &["30".into()], &[], &dir).unwrap();
+        std::thread::sleep(Duration::from_millis(200)); // the trap is set
+        s.stop_all_but(last);
+        assert!(s.process(other).try_wait().unwrap().is_some());
+        assert!(s.process(last).try_wait().unwrap().is_none(), "the kept process runs on");
+        let status = s.stop(last, libc::SIGINT, Duration::from_secs(5)).unwrap();
+        assert_eq!(status.code(), Some(7));
+        assert_eq!(s.stop(last, libc::SIGINT, Duration::from_secs(5)).unwrap().code(), Some(7));
+        drop(s);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
