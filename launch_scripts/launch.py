@@ -2,14 +2,18 @@
 rsu_negotiator, action_planner and the highway-env bridge (lock-step), on one ROS
 domain, and stops every process it started when the episode ends, on Ctrl-C / SIGTERM,
 or when a node dies (every child also gets SIGTERM if this launcher is killed).
+With --record DIR the `recorder` records the run into the rosbag2 bag
+DIR/bag_<mode>_n<N>_s<seed>: it starts before the other processes and is stopped after
+them, with SIGINT, so that the bag is complete.
 
 Usage (through launch_scripts/launch.sh, which sources env.sh first):
   launch.sh --vehicles 4 --seed 3 --mode iign [--out episode.json] [--domain-id 42]
             [--log-dir DIR] [--dt-safe 1.5] [--reasoner rule]
             [--node-args "--order-timeout 5"] [--bridge-args "--time-limit 60"]
+            [--record DIR]
 
 Exit status: the bridge's (0 = the episode ended by itself, 1 = aborted), 1 if a node
-died first, 2 for bad arguments, 130 when interrupted.
+died first or the recorder failed, 2 for bad arguments, 130 when interrupted.
 
 `Graph` is also used by the tests (tests/test_nodes_e2e.py) to run episodes.
 """
@@ -31,6 +35,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 GRACE_S = 3.0  # how long a process may take to exit after SIGTERM
+RECORDER_GRACE_S = 20.0  # how long the recorder may take to finish the bag after SIGINT
 MODES = ("ivd", "ign", "iign", "fcfs", "optimal")
 PR_SET_PDEATHSIG = 1
 
@@ -53,6 +58,14 @@ class GraphSpec:
     out: Path | None = None
     node_args: list[str] = field(default_factory=list)  # to every Rust node
     bridge_args: list[str] = field(default_factory=list)
+    record_dir: Path | None = None  # record the run into a bag in this directory
+
+    @property
+    def bag(self) -> Path | None:
+        """The bag directory of the recording: bag_<mode>_n<N>_s<seed> in record_dir."""
+        if self.record_dir is None:
+            return None
+        return self.record_dir / f"bag_{self.mode}_n{self.vehicles}_s{self.seed}"
 
     def validate(self) -> None:
         if self.vehicles < 1:
@@ -61,7 +74,12 @@ class GraphSpec:
             raise ValueError(f"--mode must be one of {', '.join(MODES)}")
         if not 0 <= self.domain_id <= 232:
             raise ValueError("--domain-id must be in 0..232")
-        for name in ("group_divider", "vehicle_agent", "rsu_negotiator", "action_planner"):
+        binaries = ["group_divider", "vehicle_agent", "rsu_negotiator", "action_planner"]
+        if self.bag is not None:
+            binaries.append("recorder")
+            if self.bag.exists():
+                raise ValueError(f"the bag {self.bag} exists already; remove it or record elsewhere")
+        for name in binaries:
             if not (self.bin_dir / name).is_file():
                 raise ValueError(f"no {name} in {self.bin_dir}: run `cargo build --release` first")
 
@@ -83,6 +101,7 @@ class Graph:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.children: list[Child] = []
         self.bridge: Child | None = None
+        self.recorder: Child | None = None
         self.timings: dict[str, float] = {}
         self._t0 = time.monotonic()
 
@@ -134,9 +153,18 @@ class Graph:
             self._spawn(name, cmd)
         self.timings["nodes_spawned_s"] = time.monotonic() - self._t0
 
+    def start_recorder(self) -> None:
+        """Starts the recorder (if recording) into ``spec.bag``."""
+        bag = self.spec.bag
+        if bag is not None:
+            bag.parent.mkdir(parents=True, exist_ok=True)
+            self.recorder = self._spawn("recorder", [str(self.spec.bin_dir / "recorder"), "--output", str(bag)])
+
     def start(self) -> None:
-        """Starts the nodes, then the bridge (the lock-step bridge holds step 0 until the
-        planner answers; the states are transient local, so late nodes still get it)."""
+        """Starts the recorder (if recording), the nodes, then the bridge (the lock-step
+        bridge holds step 0 until the planner answers; the states are transient local, so
+        late nodes still get it)."""
+        self.start_recorder()
         self.start_nodes()
         self.bridge = self._spawn("bridge", self.bridge_command())
 
@@ -163,22 +191,31 @@ class Graph:
             time.sleep(0.02)
 
     def stop(self) -> dict[str, int | None]:
-        """SIGTERM to every process still running, SIGKILL after the grace period;
-        returns each one's exit status (negative: killed by that signal)."""
+        """SIGTERM to every process still running, SIGKILL after the grace period; then
+        the recorder (last, so that it has everything) SIGINT, SIGKILL after
+        ``RECORDER_GRACE_S``. Returns each one's exit status (negative: killed by that
+        signal)."""
         t = time.monotonic()
-        for c in self.children:
-            if c.proc.poll() is None:
-                c.proc.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + GRACE_S
-        for c in self.children:
-            try:
-                c.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                print(f"[launch] {c.name} ignored SIGTERM; killing it", file=sys.stderr)
-                c.proc.kill()
-                c.proc.wait()
+        _terminate([c for c in self.children if c is not self.recorder], signal.SIGTERM, GRACE_S)
+        if self.recorder is not None:
+            _terminate([self.recorder], signal.SIGINT, RECORDER_GRACE_S)
         self.timings["stop_s"] = time.monotonic() - t
         return {c.name: c.proc.returncode for c in self.children}
+
+
+def _terminate(children: list[Child], signum: int, grace_s: float) -> None:
+    """Sends ``signum`` to every child still running, SIGKILL to those alive after ``grace_s``."""
+    for c in children:
+        if c.proc.poll() is None:
+            c.proc.send_signal(signum)
+    deadline = time.monotonic() + grace_s
+    for c in children:
+        try:
+            c.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            print(f"[launch] {c.name} ignored {signal.Signals(signum).name}; killing it", file=sys.stderr)
+            c.proc.kill()
+            c.proc.wait()
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -196,6 +233,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--node-args", default="", help="more arguments for every Rust node (one string)")
     p.add_argument("--bridge-args", default="", help="more arguments for the bridge (one string)")
     p.add_argument("--timeout", type=float, default=None, help="abort after this many wall seconds")
+    p.add_argument("--record", type=Path, default=None, metavar="DIR",
+                   help="record the run into the rosbag2 bag DIR/bag_<mode>_n<N>_s<seed>")
     return p.parse_args(argv)
 
 
@@ -211,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
         node_args += ["--reasoner", args.reasoner]
     spec = GraphSpec(vehicles=args.vehicles, seed=args.seed, mode=args.mode, domain_id=domain,
                      bin_dir=args.bin_dir, log_dir=args.log_dir, out=args.out, node_args=node_args,
-                     bridge_args=shlex.split(args.bridge_args))
+                     bridge_args=shlex.split(args.bridge_args), record_dir=args.record)
     try:
         graph = Graph(spec)
     except ValueError as e:
@@ -237,6 +276,13 @@ def main(argv: list[str] | None = None) -> int:
         except TimeoutError as e:
             print(f"[launch] {e}", file=sys.stderr)
             rc = 1
+    if graph.recorder is not None:
+        if graph.recorder.proc.returncode == 0:
+            print(f"[launch] recorded {spec.bag}", file=sys.stderr)
+        else:
+            print(f"[launch] the recorder failed ({graph.recorder.proc.returncode}); see {graph.recorder.log}",
+                  file=sys.stderr)
+            rc = rc or 1
     t = graph.timings
     print(f"[launch] bridge exit {rc}; wall {t.get('bridge_done_s', float('nan')):.2f} s to the end of the "
           f"episode, {t.get('stop_s', float('nan')):.2f} s to stop", file=sys.stderr)
