@@ -242,6 +242,9 @@ class Bridge:
             "command_messages": self.messages_in,
             "step_wall_s": _stats(self.step_wall),
             "command_wait_s": _stats(self.wait_wall),
+            # Per step, in step order (lock-step only for the waits), to the microsecond.
+            "step_wall_samples_s": [round(x, 6) for x in self.step_wall],
+            "command_wait_samples_s": [round(x, 6) for x in self.wait_wall],
         }
         return out
 
