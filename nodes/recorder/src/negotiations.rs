@@ -1,11 +1,12 @@
 //! `v2x bag negotiations`: the negotiation records of a bag (group divisions,
-//! viewpoints, rounds with the reasoner's transcripts, pass orders) as JSON lines.
+//! viewpoints, rounds with the reasoner's transcripts, LLM exchanges, pass orders) as
+//! JSON lines.
 
 use std::io::Write;
 use std::path::Path;
 
 use serde::Serialize;
-use v2x_msgs::msg::{GroupAssignment, NegotiationRecord, PassOrder, PassOrderViewpoint};
+use v2x_msgs::msg::{GroupAssignment, NegotiationRecord, PassOrder, PassOrderViewpoint, ReasonerExchange};
 use v2x_msgs::std_msgs::Header;
 use v2x_msgs::{from_cdr, RosMessage};
 
@@ -25,6 +26,8 @@ pub enum EventKind {
     Round,
     /// A pass order, local or global (`PassOrder`).
     Order,
+    /// One prompt and reply of an LLM reasoner (`ReasonerExchange`).
+    Exchange,
 }
 
 /// One line of the export.
@@ -85,6 +88,9 @@ pub fn events(bag: &Bag) -> BagResult<Vec<NegotiationEvent>> {
             }
             PassOrder::TYPE_NAME => {
                 event::<PassOrder>(EventKind::Order, |m| &m.header, topic, index, msg)?
+            }
+            ReasonerExchange::TYPE_NAME => {
+                event::<ReasonerExchange>(EventKind::Exchange, |m| &m.header, topic, index, msg)?
             }
             _ => continue,
         };

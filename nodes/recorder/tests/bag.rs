@@ -5,7 +5,8 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use v2x_msgs::msg::{
-    GroupAssignment, NegotiationRecord, PairConsistency, PassOrder, PassOrderEntry, VehicleGroup,
+    GroupAssignment, NegotiationRecord, PairConsistency, PassOrder, PassOrderEntry,
+    ReasonerExchange, VehicleGroup,
 };
 use v2x_msgs::{from_cdr, to_cdr, RosMessage};
 use v2x_recorder::{
@@ -291,4 +292,31 @@ fn bad_directories_and_topics_are_errors() {
         bag.add_topic("/t", &ty, &[]),
         Err(v2x_recorder::BagError::TopicTypeMismatch { .. })
     ));
+}
+
+#[test]
+fn negotiations_export_llm_exchanges() {
+    let tmp = TempDir::new("exchanges");
+    let dir = tmp.0.join("run");
+    let mut bag = BagWriter::create(&dir, &WriterOptions::new()).unwrap();
+    add::<ReasonerExchange>(&mut bag, "/v2x/negotiation/exchanges");
+    let exchange = ReasonerExchange {
+        node: "cav1".into(),
+        division_id: 4,
+        decision: "viewpoint".into(),
+        user_prompt: "Your group: cav1, cav2.".into(),
+        has_reply: true,
+        reply: r#"{"cav1 vs cav2":"cav1"}"#.into(),
+        latency_s: 1.5,
+        validation: ReasonerExchange::VALIDATION_VALID,
+        ..Default::default()
+    };
+    bag.write("/v2x/negotiation/exchanges", stamp(0), &to_cdr(&exchange).unwrap())
+        .unwrap();
+    bag.finish().unwrap();
+    let evs = events(&Bag::open(&dir).unwrap()).unwrap();
+    assert_eq!(evs.len(), 1);
+    assert_eq!(evs[0].kind, EventKind::Exchange);
+    assert_eq!(evs[0].message["reply"], exchange.reply);
+    assert_eq!(evs[0].message["latency_s"], 1.5);
 }
