@@ -14,5 +14,6 @@ uint32 group_id
 # Negotiation round, 1 for the first proposal.
 uint32 round
 
-# The vehicle's decision for each conflicting pair of its group.
+# The vehicle's decision for each conflicting pair of its group; empty when the vehicle
+# abstains (its reasoner failed), so that the coordinator need not wait for it.
 PairDecision[] decisions

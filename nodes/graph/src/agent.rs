@@ -316,23 +316,27 @@ impl VehicleAgent {
             let reply = self.reasoner.get().viewpoint(&request).await;
             self.reasoner
                 .publish_exchanges(&self.id, &stamp, division.division_id, out);
-            match reply {
-                Ok(reply) => {
-                    out.viewpoints.push(viewpoint_msg(
-                        stamp,
-                        &self.id,
-                        division.division_id,
-                        group.id,
-                        1,
-                        &reply,
-                    ));
-                    own = Some(reply);
-                }
-                Err(e) => out.warn(format!(
+            // A failed viewpoint is published as an abstention (no decisions), so the
+            // coordinator need not wait for it.
+            let reply = reply.unwrap_or_else(|e| {
+                out.warn(format!(
                     "own viewpoint failed for division {}: {e}; abstaining",
                     division.division_id
-                )),
-            }
+                ));
+                ViewpointReply {
+                    decisions: Vec::new(),
+                    reason: String::new(),
+                }
+            });
+            out.viewpoints.push(viewpoint_msg(
+                stamp,
+                &self.id,
+                division.division_id,
+                group.id,
+                1,
+                &reply,
+            ));
+            own = Some(reply);
         }
         if group.members[0] == self.id {
             let mut viewpoints = BTreeMap::new();
@@ -364,19 +368,24 @@ impl VehicleAgent {
             members
                 .iter()
                 .map(|m| {
-                    let reply = c.viewpoints.get(m).cloned().ok_or_else(|| {
-                        ReasonerError::Unavailable(format!("no viewpoint from {m} in time"))
-                    });
+                    let reply = match c.viewpoints.get(m) {
+                        Some(v) if v.decisions.is_empty() => Err(ReasonerError::Unavailable(
+                            format!("{m} abstained (its reasoner failed)"),
+                        )),
+                        Some(v) => Ok(v.clone()),
+                        None => Err(ReasonerError::Unavailable(format!(
+                            "no viewpoint from {m} in time"
+                        ))),
+                    };
                     (m.clone(), reply)
                 })
                 .collect()
         } else {
             Vec::new()
         };
-        let missing: Vec<&String> = viewpoints
+        let missing: Vec<&String> = members
             .iter()
-            .filter(|(_, r)| r.is_err())
-            .map(|(m, _)| m)
+            .filter(|m| c.expects && !c.viewpoints.contains_key(*m))
             .collect();
         if !missing.is_empty() {
             out.warn(format!(

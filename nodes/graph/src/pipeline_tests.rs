@@ -199,6 +199,8 @@ struct Run {
     overlaps: usize,
     cleared: usize,
     steps: u32,
+    /// Wall time the simulation waited for commands (node timeouts).
+    waited: Duration,
 }
 
 /// Runs `mode` closed loop until every car is 30 m past the box (or 60 s).
@@ -210,7 +212,8 @@ fn run(mode: Mode, cars: Vec<Car>) -> Run {
 fn run_graph(mut g: Graph, mut cars: Vec<Car>) -> Run {
     let map = Intersection::default();
     // Wall time: it passes only while the lock-step simulation waits for commands.
-    let mut wall = Instant::now();
+    let start = Instant::now();
+    let mut wall = start;
     assert!(g.map(&map_msg(), wall).is_empty());
     let route = |c: &Car| {
         let turn = match c.turn.as_str() {
@@ -278,6 +281,7 @@ fn run_graph(mut g: Graph, mut cars: Vec<Car>) -> Run {
         overlaps,
         cleared,
         steps: step,
+        waited: wall - start,
     }
 }
 
@@ -529,6 +533,13 @@ fn an_llm_that_answers_garbage_changes_nothing_about_safety() {
     let r = llm_run(Scripted(|_| "<html>502</html>".to_owned()));
     assert_eq!(r.cleared, 5, "after {} steps", r.steps);
     assert_eq!(r.overlaps, 0);
+    // Failed viewpoints are published as abstentions: nobody waits for a timeout.
+    assert_eq!(r.waited, Duration::ZERO);
+    assert!(
+        r.graph.warnings.iter().all(|w| !w.contains("within")),
+        "{:?}",
+        r.graph.warnings
+    );
     assert!(!r.graph.exchanges.is_empty());
     for m in &r.graph.exchanges {
         let e = exchange_from_msg(m).unwrap();
@@ -572,4 +583,33 @@ fn an_llm_that_answers_validly_is_published_and_planned_safely() {
             *m
         );
     }
+}
+
+#[test]
+fn a_dead_agent_costs_one_timeout_per_division_not_per_step() {
+    let cars = spawn_cars();
+    let ids: Vec<String> = cars.iter().map(|c| c.id.clone()).collect();
+    let mut g = Graph::new(Mode::Ivd, &ids);
+    g.agents.retain(|a| a.id() != "cav2"); // its process never came up
+    let r = run_graph(g, cars);
+    assert!(r.steps > 50);
+    let divisions: std::collections::BTreeSet<u32> =
+        r.graph.groups.iter().map(|d| d.division_id).collect();
+    let timeouts = r
+        .graph
+        .warnings
+        .iter()
+        .filter(|w| w.contains("are incomplete"))
+        .count();
+    assert!(
+        timeouts >= 1 && timeouts <= divisions.len(),
+        "{timeouts} timeouts, {} divisions",
+        divisions.len()
+    );
+    let order_timeout = PlannerNodeOptions::default().order_timeout;
+    assert!(
+        r.waited <= order_timeout * divisions.len() as u32 + Duration::from_secs(1),
+        "waited {:?}",
+        r.waited
+    );
 }

@@ -89,6 +89,10 @@ pub struct ActionPlanner {
     locals: BTreeMap<u32, Vec<OrderIn>>,
     /// Divisions whose orders were found unusable (warned once).
     refused: BTreeSet<u32>,
+    /// Divisions whose orders did not come within `order_timeout`: their later steps
+    /// are answered at once from the previous orders (until the orders come), so a
+    /// missing node costs one timeout per division, not one per step.
+    given_up: BTreeSet<u32>,
     pending: Option<Pending>,
     previous: Option<InForce>,
     last_answered: Option<u32>,
@@ -104,6 +108,7 @@ impl ActionPlanner {
             globals: BTreeMap::new(),
             locals: BTreeMap::new(),
             refused: BTreeSet::new(),
+            given_up: BTreeSet::new(),
             pending: None,
             previous: None,
             last_answered: None,
@@ -211,6 +216,7 @@ impl ActionPlanner {
         self.globals.retain(|d, _| *d >= oldest);
         self.locals.retain(|d, _| *d >= oldest);
         self.refused.retain(|d| *d >= oldest);
+        self.given_up.retain(|d| *d >= oldest);
     }
 
     fn try_answer(&mut self, now: Instant, timed: bool, out: &mut Outputs) {
@@ -242,13 +248,26 @@ impl ActionPlanner {
                     }
                 }
             }
+            (Some(d), None) if self.given_up.contains(&d.division_id) => {
+                out.note(
+                    Level::Debug,
+                    format!(
+                        "step {}: division {} still incomplete; previous orders",
+                        frame.step, d.division_id
+                    ),
+                );
+                self.fallback(&frame, Some(d), out)
+            }
             _ if timed && now.duration_since(since) >= self.opts.order_timeout => {
                 let what = match &division {
                     None => format!("no division for step {}", frame.step),
-                    Some(d) => format!("the orders of division {} are incomplete", d.division_id),
+                    Some(d) => {
+                        self.given_up.insert(d.division_id);
+                        format!("the orders of division {} are incomplete", d.division_id)
+                    }
                 };
                 out.warn(format!(
-                    "step {}: {what} after {:?}; keeping the previous orders",
+                    "step {}: {what} after {:?}; keeping the previous orders until they come",
                     frame.step, self.opts.order_timeout
                 ));
                 self.fallback(&frame, division.as_ref(), out)
