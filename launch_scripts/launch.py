@@ -141,8 +141,10 @@ class Graph:
 
     def bridge_command(self) -> list[str]:
         s = self.spec
+        # Every Rust node subscribes to the states: the bridge starts once all have matched.
         cmd = [sys.executable, "-m", "v2x_bridge.node", "--vehicles", str(s.vehicles), "--seed", str(s.seed),
-               "--domain-id", str(s.domain_id), *s.bridge_args]
+               "--domain-id", str(s.domain_id), "--expect-subscribers", str(len(self.node_commands())),
+               *s.bridge_args]
         if s.out is not None:
             cmd += ["--out", str(s.out)]
         return cmd

@@ -220,6 +220,18 @@ def test_no_planner_is_an_aborted_episode(tmp_path):
     assert proc.returncode == 1 and summary["end_reason"] == "no_planner" and summary["steps"] == 0
 
 
+def test_a_missing_node_keeps_the_bridge_from_starting(tmp_path):
+    domain = domain_id()
+    planner = FakePlanner(domain)  # one subscription to the states; the graph has two nodes
+    try:
+        proc, summary = run_bridge(tmp_path, domain, "--vehicles", "2", "--wait-for-planner", "2",
+                                   "--expect-subscribers", "2")
+    finally:
+        planner.close()
+    assert proc.returncode == 1 and summary["end_reason"] == "no_planner" and summary["steps"] == 0
+    assert "1 of 2 subscriptions to /v2x/vehicle_states" in proc.stderr
+
+
 def test_idm_mode_runs_without_a_planner(tmp_path):
     proc, summary = run_bridge(tmp_path, domain_id(), "--vehicles", "2", "--seed", "0", "--mode", "idm")
     assert proc.returncode == 0, proc.stderr

@@ -49,6 +49,7 @@ class BridgeOptions:
     realtime_factor: float = 1.0
     max_steps: int | None = None
     wait_for_planner: float = 15.0  # [s wall] discovery of the planner before step 0
+    expect_subscribers: int = 1  # states subscriptions (nodes) to wait for before step 0
     linger: float = 0.5  # [s wall] keep serving after the end so late messages arrive
     gif: str | None = None
 
@@ -64,6 +65,8 @@ class BridgeOptions:
             raise SimError("max_steps must be >= 0")
         if self.wait_for_planner < 0 or self.linger < 0:
             raise SimError("wait_for_planner and linger must be >= 0")
+        if self.expect_subscribers < 1:
+            raise SimError("expect_subscribers must be >= 1")
 
 
 def _stats(xs: list[float]) -> dict:
@@ -146,11 +149,12 @@ class Bridge:
             self.executor.spin_once(timeout_sec=min(left, 0.05))
 
     def _wait_for_planner(self) -> bool:
-        """Waits for a states subscriber and a command publisher (cav mode only)."""
+        """Waits for ``expect_subscribers`` states subscribers (every node of the graph) and
+        a command publisher (cav mode only)."""
         if self.cfg.mode == "idm":
             return True
         deadline = time.monotonic() + self.opts.wait_for_planner
-        ready = lambda: (self.pub_states.get_subscription_count() > 0
+        ready = lambda: (self.pub_states.get_subscription_count() >= self.opts.expect_subscribers
                          and self.node.count_publishers(topics.ACCELERATION_COMMANDS) > 0)
         self._spin_until(deadline, ready)
         if not ready():
@@ -204,8 +208,11 @@ class Bridge:
         self.pub_map.publish(self.convert.map_msg(self.env.route_polylines(), 0.0))
         if not self._wait_for_planner() and self.stop_reason is None:
             self.request_stop("no_planner")
-            self.logger.error(f"no planner on {topics.ACCELERATION_COMMANDS} after "
-                              f"{self.opts.wait_for_planner} s")
+            self.logger.error(
+                f"after {self.opts.wait_for_planner} s: {self.pub_states.get_subscription_count()} of "
+                f"{self.opts.expect_subscribers} subscriptions to {topics.VEHICLE_STATES}, "
+                f"{self.node.count_publishers(topics.ACCELERATION_COMMANDS)} publisher(s) of "
+                f"{topics.ACCELERATION_COMMANDS}; not starting")
         period = self.cfg.dt / self.opts.realtime_factor
         loop0 = next_tick = time.monotonic()
         while True:
@@ -276,6 +283,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--realtime-factor", type=float, default=1.0, help="sim seconds per wall second")
     p.add_argument("--wait-for-planner", type=float, default=15.0,
                    help="wall seconds to wait for the planner to appear (cav mode)")
+    p.add_argument("--expect-subscribers", type=int, default=1,
+                   help="wait for this many subscriptions to the states (the graph's nodes) before step 0")
     p.add_argument("--linger", type=float, default=0.5, help="wall seconds to keep serving at the end")
     p.add_argument("--out", default=None, help="write the episode summary JSON here")
     p.add_argument("--gif", default=None, help="render the episode to this animated GIF")
@@ -303,6 +312,7 @@ def main(argv: list[str] | None = None) -> int:
                              max_timeouts=args.max_timeouts, on_missing=args.on_missing,
                              brake=args.brake, realtime_factor=args.realtime_factor,
                              max_steps=args.max_steps, wait_for_planner=args.wait_for_planner,
+                             expect_subscribers=args.expect_subscribers,
                              linger=args.linger, gif=args.gif)
         bridge = Bridge(sim_cfg, opts, domain_id=domain)
     except (SimError, ValueError) as e:

@@ -55,6 +55,10 @@ pub struct ExperimentArgs {
     /// Parallel episodes, each on its own ROS domain.
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
+    /// Further attempts at an episode that fails to run (a node that never came up, a
+    /// timeout; a collision is an outcome, never retried). Earlier failures are reported.
+    #[arg(long, default_value_t = 1)]
+    pub retries: usize,
     /// First ROS domain id; job j uses domain_base + j.
     #[arg(long, default_value_t = 100)]
     pub domain_base: u16,
@@ -157,6 +161,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
         episode_timeout: Duration::from_secs_f64(episode_timeout),
         domain_base: args.domain_base,
         jobs: args.jobs,
+        retries: args.retries,
         recorder: args.record.then_some(recorder),
         gif: parse_gif(&args.gif)?,
         limits: Limits::default(),

@@ -161,7 +161,12 @@ impl GraphConfig {
             out.push(self.node("rsu_negotiator", "rsu_negotiator", episode.method, &reasoner));
             out.push(self.node("action_planner", "action_planner", episode.method, &[]));
         }
+        // Every node subscribes to the states: the bridge starts once all of them have
+        // matched, so a node that never came up fails the episode at once.
+        let nodes = out.len().max(1);
         let mut bridge_args: Vec<String> = vec![
+            "--expect-subscribers".into(),
+            nodes.to_string(),
             "--vehicles".into(),
             episode.vehicles.to_string(),
             "--seed".into(),
@@ -207,6 +212,7 @@ mod tests {
         assert!(p[1].args.windows(2).any(|w| w == ["--vehicle-id", "cav0"]));
         assert!(p[0].args.windows(2).any(|w| w == ["--dt-safe", "2"]));
         assert!(p[6].args.windows(2).any(|w| w == ["--domain-id", "42"]));
+        assert!(p[6].args.windows(2).any(|w| w == ["--expect-subscribers", "6"]));
     }
 
     #[test]

@@ -73,6 +73,9 @@ pub struct EpisodeRecord {
     /// `None` when the episode ran to its end; otherwise why it failed. A failed
     /// episode is never counted as safe.
     pub failure: Option<String>,
+    /// Why earlier attempts at this episode failed to run (it was run again).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub earlier_failures: Vec<String>,
     pub collision: bool,
     pub crashed_vehicles: Vec<String>,
     pub cleared_vehicles: Vec<String>,
@@ -103,6 +106,7 @@ impl EpisodeRecord {
             vehicles,
             seed,
             failure: Some(reason),
+            earlier_failures: Vec::new(),
             collision: false,
             crashed_vehicles: Vec::new(),
             cleared_vehicles: Vec::new(),

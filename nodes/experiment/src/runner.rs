@@ -30,6 +30,8 @@ pub struct RunOptions {
     pub domain_base: u16,
     /// Parallel episodes.
     pub jobs: usize,
+    /// Further attempts at an episode that failed to run.
+    pub retries: usize,
     /// Record each episode to a rosbag2 MCAP bag with this recorder executable.
     pub recorder: Option<PathBuf>,
     /// Episodes rendered to GIF by the bridge.
@@ -50,17 +52,32 @@ const RECORDER: &str = "recorder";
 const RECORDER_GRACE: Duration = Duration::from_secs(20);
 
 /// Runs one episode on `domain_id` and evaluates it.
+///
+/// An episode that fails to run (a node that never came up, a timeout: never a
+/// collision, which is an outcome) is run again up to `opts.retries` times; the earlier
+/// failures stay in the record (`earlier_failures`) and the report.
 pub fn run_episode(opts: &RunOptions, episode: &EpisodeSpec, domain_id: u16) -> EpisodeRecord {
-    let started = Instant::now();
     let dir = opts.out_dir.join("episodes").join(episode.name());
-    let outcome = run_in(opts, episode, domain_id, &dir);
-    let wall_s = started.elapsed().as_secs_f64();
-    match outcome {
-        Ok(mut record) => {
-            record.wall_s = wall_s;
-            record
+    let mut earlier = Vec::new();
+    loop {
+        let started = Instant::now();
+        let outcome = run_in(opts, episode, domain_id, &dir);
+        let wall_s = started.elapsed().as_secs_f64();
+        let mut record = match outcome {
+            Ok(mut record) => {
+                record.wall_s = wall_s;
+                record
+            }
+            Err(reason) => EpisodeRecord::failed(episode.method.name(), episode.vehicles, episode.seed, reason, wall_s),
+        };
+        match record.failure.take() {
+            Some(reason) if earlier.len() < opts.retries => earlier.push(reason),
+            failure => {
+                record.failure = failure;
+                record.earlier_failures = earlier;
+                return record;
+            }
         }
-        Err(reason) => EpisodeRecord::failed(episode.method.name(), episode.vehicles, episode.seed, reason, wall_s),
     }
 }
 
@@ -168,6 +185,7 @@ fn run_in(opts: &RunOptions, episode: &EpisodeSpec, domain_id: u16, dir: &Path) 
         vehicles: episode.vehicles,
         seed: episode.seed,
         failure: None,
+        earlier_failures: Vec::new(),
         collision: metrics.collision,
         crashed_vehicles: metrics.crashed,
         cleared_vehicles: metrics.cleared,
@@ -210,4 +228,42 @@ pub fn run_all(opts: &RunOptions, episodes: &[EpisodeSpec], mut on_done: impl Fn
         }
     });
     results.into_iter().flatten().collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::graph::ReasonerSetup;
+    use crate::grid::Method;
+
+    #[test]
+    fn an_episode_that_fails_to_run_is_retried_and_reported_with_every_reason() {
+        let out_dir = std::env::temp_dir().join(format!("v2x-runner-{}", std::process::id()));
+        let opts = RunOptions {
+            graph: GraphConfig {
+                bin_dir: "/nonexistent".into(),
+                bridge: "/bin/false".into(), // exits 1 at once, writes no summary
+                reasoner: ReasonerSetup::Rule,
+                llm_budget_s: 60.0,
+                dt_safe: None,
+                node_args: Vec::new(),
+                bridge_args: Vec::new(),
+            },
+            out_dir: out_dir.clone(),
+            episode_timeout: Duration::from_secs(20),
+            domain_base: 230,
+            jobs: 1,
+            retries: 2,
+            recorder: None,
+            gif: Vec::new(),
+            limits: Limits::default(),
+        };
+        let episode = EpisodeSpec { method: Method::Idm, vehicles: 2, seed: 0 };
+        let r = run_episode(&opts, &episode, 230);
+        let failure = r.failure.as_deref().expect("it never ran");
+        assert!(failure.contains("wrote no summary"), "{failure}");
+        assert_eq!(r.earlier_failures.len(), 2, "{:?}", r.earlier_failures);
+        assert!(!r.safe());
+        std::fs::remove_dir_all(&out_dir).unwrap();
+    }
 }

@@ -83,6 +83,8 @@ pub struct Cell {
     pub llm: Option<LlmCell>,
     pub wall_s: Option<Stat>,
     pub failures: Vec<String>,
+    /// Episodes that failed to run and were run again, with the reasons.
+    pub retries: Vec<String>,
 }
 
 /// What an LLM reasoner did over the completed episodes of a cell.
@@ -189,6 +191,10 @@ fn cell(method: Method, vehicles: usize, eps: &[&EpisodeRecord]) -> Cell {
             .iter()
             .filter_map(|e| e.failure.as_ref().map(|f| format!("seed {}: {f}", e.seed)))
             .collect(),
+        retries: eps
+            .iter()
+            .flat_map(|e| e.earlier_failures.iter().map(move |f| format!("seed {}: {f}", e.seed)))
+            .collect(),
     }
 }
 
@@ -258,17 +264,21 @@ impl Summary {
                 );
             }
         }
-        let failures: Vec<String> = self
+        self.list_section(&mut md, "Failed episodes (never counted as safe)", |c| &c.failures);
+        self.list_section(&mut md, "Attempts that failed to run and were run again", |c| &c.retries);
+        md
+    }
+
+    /// A `## title` section listing `lines` of every cell, if there are any.
+    fn list_section(&self, md: &mut String, title: &str, lines: impl Fn(&Cell) -> &Vec<String>) {
+        let items: Vec<String> = self
             .cells
             .iter()
-            .flat_map(|c| c.failures.iter().map(move |f| format!("- {} {} vehicles, {f}", c.method.label(), c.vehicles)))
+            .flat_map(|c| lines(c).iter().map(move |f| format!("- {} {} vehicles, {f}", c.method.label(), c.vehicles)))
             .collect();
-        if !failures.is_empty() {
-            md.push_str("\n## Failed episodes (never counted as safe)\n\n");
-            md.push_str(&failures.join("\n"));
-            md.push('\n');
+        if !items.is_empty() {
+            let _ = write!(md, "\n## {title}\n\n{}\n", items.join("\n"));
         }
-        md
     }
 }
 
@@ -297,6 +307,7 @@ mod tests {
             episode("iign", 4, 2, false, &[]),
         ];
         eps.push(EpisodeRecord::failed("iign", 4, 3, "bridge timed out".into(), 9.0));
+        eps[2].earlier_failures = vec!["vehicle_agent_cav1 exited early".into()];
         let s = summarize(&[Method::Iign], &eps);
         let c = &s.cells[0];
         assert_eq!((c.episodes, c.failed, c.collisions), (4, 1, 1));
@@ -310,6 +321,7 @@ mod tests {
         let md = s.markdown();
         assert!(md.contains("| I&IGN | 4 | 4 | 1 | 50% | 33% |"), "{md}");
         assert!(md.contains("seed 3: bridge timed out"));
+        assert!(md.contains("- I&IGN 4 vehicles, seed 2: vehicle_agent_cav1 exited early"), "{md}");
         assert!(c.llm.is_none() && !md.contains("LLM reasoner"));
     }
 
