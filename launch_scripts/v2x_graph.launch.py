@@ -42,7 +42,7 @@ def _processes(context):
         pythonpath = os.pathsep.join(p for p in (os.path.join(ROOT, "bridge_py"), os.environ.get("PYTHONPATH")) if p)
         processes.append(ExecuteProcess(
             cmd=["python3", "-m", "v2x_bridge.node", "--vehicles", str(vehicles), "--seed", arg("seed"),
-                 *shlex.split(arg("bridge_args"))],
+                 "--expect-subscribers", str(len(processes)), *shlex.split(arg("bridge_args"))],
             name="bridge", output="screen", additional_env={"PYTHONPATH": pythonpath},
             on_exit=[Shutdown(reason="the episode is over")]))
     return processes

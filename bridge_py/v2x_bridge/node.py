@@ -42,7 +42,7 @@ EXIT_USAGE = 2
 @dataclass(frozen=True)
 class BridgeOptions:
     sync: Literal["lockstep", "realtime"] = "lockstep"
-    step_timeout: float = 5.0  # [s wall] wait for one step's commands
+    step_timeout: float = 15.0  # [s wall] wait for one step's commands
     max_timeouts: int = 20  # consecutive timed-out steps before aborting
     on_missing: Literal["hold", "brake"] = "hold"
     brake: float = -3.0  # [m/s^2] default command
@@ -274,7 +274,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--max-steps", type=int, default=None, help="cap on policy steps")
     p.add_argument("--time-limit", type=float, default=40.0, help="episode time limit [s sim]")
     p.add_argument("--stop-on-crash", action="store_true", help="end the episode at the first crash")
-    p.add_argument("--step-timeout", type=float, default=5.0, help="lock-step wait for commands [s wall]")
+    p.add_argument("--step-timeout", type=float, default=15.0, help="lock-step wait for commands [s wall]")
     p.add_argument("--max-timeouts", type=int, default=20,
                    help="consecutive timed-out steps before aborting")
     p.add_argument("--on-missing", choices=("hold", "brake"), default="hold",

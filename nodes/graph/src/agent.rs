@@ -54,8 +54,8 @@ impl Default for AgentOptions {
         Self {
             mode: Mode::Iign,
             decision: DecisionOptions::default(),
-            viewpoint_timeout: Duration::from_secs(1),
-            negotiation_deadline: Duration::from_secs(10),
+            viewpoint_timeout: Duration::from_secs(2),
+            negotiation_deadline: Duration::from_secs(2),
         }
     }
 }

@@ -47,7 +47,7 @@ impl Default for PlannerNodeOptions {
         Self {
             mode: Mode::Iign,
             decision: DecisionOptions::default(),
-            order_timeout: Duration::from_secs(3),
+            order_timeout: Duration::from_secs(10),
         }
     }
 }

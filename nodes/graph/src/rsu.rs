@@ -48,9 +48,9 @@ impl Default for RsuOptions {
         Self {
             mode: Mode::Iign,
             decision: DecisionOptions::default(),
-            order_timeout: Duration::from_secs(2),
+            order_timeout: Duration::from_secs(6),
             search: SearchOptions::default(),
-            negotiation_deadline: Duration::from_secs(10),
+            negotiation_deadline: Duration::from_secs(2),
         }
     }
 }
