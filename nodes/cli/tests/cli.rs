@@ -178,3 +178,14 @@ fn llm_serve_without_its_model_says_where_it_looked() {
         "/nonexistent/model.gguf",
     );
 }
+
+#[test]
+fn experiment_refuses_reasoner_options_that_do_not_fit() {
+    let out = std::env::temp_dir().join(format!("v2x-cli-exp-{}", std::process::id()));
+    let out = out.to_str().unwrap();
+    fails_with(&["experiment", "--out", out, "--llm-url", "http://127.0.0.1:1/v1"], "", "--llm-url only applies to --reasoner openai");
+    fails_with(&["experiment", "--out", out, "--reasoner", "replay"], "", "--replay-from");
+    fails_with(&["experiment", "--out", out, "--reasoner", "replay", "--replay-from", "/nonexistent"], "", "no episodes/ directory");
+    fails_with(&["experiment", "--out", out, "--reasoner", "openai", "--llm-budget", "0"], "", "--llm-budget must be positive");
+    let _ = std::fs::remove_dir_all(out);
+}
