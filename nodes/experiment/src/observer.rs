@@ -21,6 +21,8 @@ pub struct Observation {
     pub individual_orders: usize,
     /// LLM exchanges, as received.
     pub exchanges: Vec<ReasonerExchange>,
+    /// Messages that arrived but could not be read (topic: error), in order.
+    pub errors: Vec<String>,
 }
 
 impl Observation {
@@ -84,12 +86,25 @@ pub async fn observe(domain_id: u16, stop: impl std::future::Future<Output = ()>
     loop {
         tokio::select! {
             () = &mut stop => break,
-            m = groups.recv() => if let Ok(g) = m { note_division(&mut seen, &g) },
-            m = records.recv() => if let Ok(r) = m { seen.records.push(r) },
-            m = exchanges.recv() => if let Ok(x) = m { seen.exchanges.push(x) },
-            m = viewpoints.recv() => if let Ok::<PassOrderViewpoint, _>(_) = m { seen.viewpoints += 1 },
-            m = local.recv() => if let Ok::<PassOrder, _>(o) = m {
-                if o.source == PassOrder::SOURCE_INDIVIDUAL { seen.individual_orders += 1 }
+            m = groups.recv() => match m {
+                Ok(g) => note_division(&mut seen, &g),
+                Err(e) => seen.errors.push(format!("{}: {e}", topics::GROUPS.name())),
+            },
+            m = records.recv() => match m {
+                Ok(r) => seen.records.push(r),
+                Err(e) => seen.errors.push(format!("{}: {e}", topics::NEGOTIATION_RECORDS.name())),
+            },
+            m = exchanges.recv() => match m {
+                Ok(x) => seen.exchanges.push(x),
+                Err(e) => seen.errors.push(format!("{}: {e}", topics::REASONER_EXCHANGES.name())),
+            },
+            m = viewpoints.recv() => match m {
+                Ok::<PassOrderViewpoint, _>(_) => seen.viewpoints += 1,
+                Err(e) => seen.errors.push(format!("{}: {e}", topics::VIEWPOINTS.name())),
+            },
+            m = local.recv() => match m {
+                Ok::<PassOrder, _>(o) => if o.source == PassOrder::SOURCE_INDIVIDUAL { seen.individual_orders += 1 },
+                Err(e) => seen.errors.push(format!("{}: {e}", topics::LOCAL_ORDERS.name())),
             },
         }
     }

@@ -171,6 +171,10 @@ fn run_in(opts: &RunOptions, episode: &EpisodeSpec, domain_id: u16, dir: &Path) 
         return Err(format!("bridge aborted the episode: {} ({status})", metrics.end_reason));
     }
     let observation = observation?;
+    if let Some(first) = observation.errors.first() {
+        // The rounds and reasoner counts would be incomplete.
+        return Err(format!("observer: {} message(s) could not be read, the first {first}", observation.errors.len()));
+    }
     let rounds = observation.rounds();
     let llm = if opts.graph.reasoner.is_llm() {
         let transcript = observation.transcript()?;
