@@ -509,8 +509,10 @@ impl Situation {
     }
 }
 
-/// Distance (m) within which a vehicle counts as at a zone's edge, not inside it: the
-/// planner stops waiting vehicles exactly at the edge.
+/// Distance (m) within which a vehicle counts as at a zone's edge, not inside it
+/// (rounding only: the planner stops waiting vehicles
+/// [`PlannerOptions::edge_allowance`](crate::planner::PlannerOptions::edge_allowance)
+/// before the edge).
 pub const EDGE_TOLERANCE: f64 = 1e-6;
 
 /// Why one vehicle must pass before another whatever the negotiation says.

@@ -18,6 +18,9 @@
 //!   and `k` always keeps the ability to stop at `brake` before a zone it may not yet
 //!   enter, so it is never earlier than it physically can be and never forced to brake
 //!   beyond `brake` by its own schedule;
+//! * **edge allowance**: a vehicle that has to wait stops
+//!   [`PlannerOptions::edge_allowance`] before the zone entry, not at it, so that its
+//!   tracking error does not carry it into the zone (where it would hold the zone);
 //! * **leader gap**: behind its leader (or, past a merge, behind the vehicle that merged
 //!   first) it keeps `length + standstill_gap + time_headway * v`, and the stopping
 //!   positions (both braking at `brake`) stay `length + standstill_gap` apart;
@@ -62,6 +65,13 @@ pub struct PlannerOptions {
     pub time_headway: f64,
     /// The paper's stricter reading: every consecutive pair in the order gets `dt_safe`.
     pub strict_consecutive: bool,
+    /// Room (m) left before a zone entry a vehicle has to wait at: the plan stops it this
+    /// far before the entry, so that the tracking error of the vehicle's own control does
+    /// not carry it in (a vehicle past the entry holds the zone and is let through). The
+    /// default covers an explicit Euler integration of the commands with 0.05 s substeps
+    /// (as highway-env's), which overshoots the planner's exact model by up to
+    /// `a * dt * substep / 2` per step: 1.5 cm at `brake_max`.
+    pub edge_allowance: f64,
 }
 
 impl Default for PlannerOptions {
@@ -75,6 +85,7 @@ impl Default for PlannerOptions {
             standstill_gap: 2.0,
             time_headway: 0.5,
             strict_consecutive: false,
+            edge_allowance: 0.02,
         }
     }
 }
@@ -87,6 +98,7 @@ impl PlannerOptions {
             ("margin", self.margin),
             ("standstill_gap", self.standstill_gap),
             ("time_headway", self.time_headway),
+            ("edge_allowance", self.edge_allowance),
         ];
         for (name, v) in nonneg {
             if !(v.is_finite() && v >= 0.0) {
@@ -377,7 +389,7 @@ impl<'a> Planner<'a> {
                 (None, Some(tj)) => tj.time_at(c.other_exit, o.dt, o.limits.v_max).map_or(f64::INFINITY, |x| x + gap_to),
                 (None, None) => continue,
             };
-            holds.push((ci, Hold { b: c.enter, e }));
+            holds.push((ci, Hold { b: c.enter - o.edge_allowance, e }));
             if c.kind == ConflictKind::Merge {
                 // Both distances to the merge point; the other's is its exit minus its zone after the point.
                 let d_other = c.other_exit - (c.exit - c.d);
@@ -391,7 +403,7 @@ impl<'a> Planner<'a> {
             if let (Some(&p), Some(bk)) = (self.sequence.last(), self.vehs[k].reference) {
                 if let (Some(tp), Some(bp)) = (&self.trajs[p], self.vehs[p].reference) {
                     let e = tp.time_at(bp + EDGE_TOLERANCE, o.dt, o.limits.v_max).map_or(f64::INFINITY, |x| x + gap_to);
-                    holds.push((usize::MAX, Hold { b: bk, e }));
+                    holds.push((usize::MAX, Hold { b: bk - o.edge_allowance, e }));
                 }
             }
         }
@@ -696,6 +708,50 @@ mod tests {
         sit.conflicts[0].dist_b = 2.0;
         let p = plan(&["a".into(), "b".into()], &sit, &opts).unwrap();
         assert_eq!(p.sequence, vec!["b".to_string(), "a".to_string()]);
+    }
+
+    /// One control step of a simulator that integrates like highway-env: explicit Euler
+    /// substeps of `h` (position from the substep's initial speed), the command clamped
+    /// so that a substep does not reverse the vehicle.
+    fn euler(s: f64, v: f64, a: f64, dt: f64, h: f64) -> (f64, f64) {
+        let (mut s, mut v) = (s, v);
+        for _ in 0..(dt / h).round() as usize {
+            let a = a.max(-v / h);
+            s += v * h;
+            v += a * h;
+        }
+        (s, v)
+    }
+
+    #[test]
+    fn a_waiting_vehicle_is_not_carried_into_the_zone_by_tracking_error() {
+        // `a` left the zone a moment ago; `b` comes to a stop before it and must enter no
+        // earlier than dt_safe after `a`'s exit. The vehicle integrates its commands with
+        // Euler substeps, so it ends a little further than the planner's exact model.
+        let opts = PlannerOptions::default();
+        let order = ["a".to_string(), "b".to_string()];
+        let zone = Conflict::crossing("a", "b", 0.0, 0.0, 0.0).zone_b;
+        let entry = 1.0;
+        let (mut s, mut v, mut t) = (0.0, 2.0, 0.0);
+        let mut entered = None;
+        while t < 6.0 && entered.is_none() {
+            let mut c = crossing("a", "b", -20.0, entry + zone[0] - s);
+            c.cleared_a = Some(t);
+            let sit = Situation {
+                vehicles: vec![veh("a", 10.0, 0.0), veh("b", v, entry + zone[0] + zone[1] + 10.0 - s)],
+                conflicts: vec![c],
+                leader_follower: vec![],
+                zone_radius: 3.5,
+            };
+            let p = plan(&order, &sit, &opts).unwrap();
+            let (s1, v1) = euler(s, v, p.vehicle("b").unwrap().accel, opts.dt, 0.05);
+            if s1 >= entry {
+                entered = Some(t + opts.dt * (entry - s) / (s1 - s));
+            }
+            (s, v, t) = (s1, v1, t + opts.dt);
+        }
+        let entered = entered.expect("b enters within 6 s");
+        assert!(entered >= opts.dt_safe, "b entered {entered:.3} s after a left");
     }
 
     #[test]
