@@ -22,7 +22,10 @@ from launch import Graph, GraphSpec  # noqa: E402
 EPISODE_TIMEOUT_S = 120
 
 
-def episode(tmp_path, domain_id, bin_dir, vehicles, seed, mode="iign", name="ep"):
+def episode(tmp_path, domain_id, bin_dir, vehicles, seed, mode="iign", name="ep", attempt=1):
+    """One episode; run once more if its start-up discovery failed (the bridge then ends
+    with ``no_planner`` before step 0: a RustDDS participant that never finds the others,
+    ros2-client issue #39). Anything else fails the test."""
     out = tmp_path / f"{name}.json"
     spec = GraphSpec(vehicles=vehicles, seed=seed, mode=mode, domain_id=domain_id, bin_dir=bin_dir,
                      log_dir=tmp_path / f"{name}_logs", out=out, bridge_args=["--linger", "0.2"])
@@ -31,6 +34,9 @@ def episode(tmp_path, domain_id, bin_dir, vehicles, seed, mode="iign", name="ep"
         rc = g.wait(EPISODE_TIMEOUT_S)
         dead = g.dead_node()
     codes = g.stop()
+    if attempt == 1 and out.exists() and json.loads(out.read_text())["end_reason"] == "no_planner":
+        print(f"{name}: start-up discovery failed ({(g.log_dir / 'bridge.log').read_text()[-300:]}); once more")
+        return episode(tmp_path, domain_id, bin_dir, vehicles, seed, mode, f"{name}_again", attempt=2)
     assert dead is None, f"{dead.name} died: {dead.log.read_text()[-2000:]}"
     assert rc == 0, (rc, (g.log_dir / "bridge.log").read_text()[-2000:])
     assert all(c == 0 for c in codes.values()), codes
