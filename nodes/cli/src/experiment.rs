@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::Context;
-use clap::{Args, ValueEnum};
+use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use v2x_core::kinematics::Limits;
 use v2x_experiment::graph::{EpisodeSpec, GraphConfig, ReasonerSetup};
@@ -99,14 +99,13 @@ fn parse_gif(spec: &str) -> anyhow::Result<Vec<EpisodeSpec>> {
 
 /// The nodes' reasoner, and the model server this run keeps alive for them (embedded).
 fn reasoner_setup(args: &ExperimentArgs) -> anyhow::Result<(ReasonerSetup, Option<LlmServer>)> {
-    let only = |given: bool, option: &str, kind: &str| {
-        let name = args.reasoner.to_possible_value().map(|v| v.get_name().to_owned()).unwrap_or_default();
-        anyhow::ensure!(!given || name == kind, "{option} only applies to --reasoner {kind}");
+    let only = |given: bool, option: &str, kind: ReasonerKind, name: &str| {
+        anyhow::ensure!(!given || args.reasoner == kind, "{option} only applies to --reasoner {name}");
         Ok(())
     };
-    only(args.llm_url.is_some(), "--llm-url", "openai")?;
-    only(args.llm_model.is_some(), "--llm-model", "openai")?;
-    only(args.replay_from.is_some(), "--replay-from", "replay")?;
+    only(args.llm_url.is_some(), "--llm-url", ReasonerKind::Openai, "openai")?;
+    only(args.llm_model.is_some(), "--llm-model", ReasonerKind::Openai, "openai")?;
+    only(args.replay_from.is_some(), "--replay-from", ReasonerKind::Replay, "replay")?;
     Ok(match args.reasoner {
         ReasonerKind::Rule => (ReasonerSetup::Rule, None),
         ReasonerKind::Openai => {
@@ -114,8 +113,8 @@ fn reasoner_setup(args: &ExperimentArgs) -> anyhow::Result<(ReasonerSetup, Optio
         }
         ReasonerKind::Embedded => {
             let exe = std::env::current_exe()?;
-            let server = LlmServer::start(&exe, args.llm_threads, &args.out.join("llm-serve.log"))?;
-            eprintln!("embedded model served at {} (log: {})", server.url(), args.out.join("llm-serve.log").display());
+            let server = LlmServer::start(&exe, args.llm_threads, &args.out)?;
+            eprintln!("embedded model served at {} (log: {})", server.url(), server.log().display());
             (ReasonerSetup::Server { url: Some(server.url()), model: None, ours: true }, Some(server))
         }
         ReasonerKind::Replay => {

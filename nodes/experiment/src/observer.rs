@@ -6,8 +6,9 @@ use std::time::Duration;
 
 use v2x_graph::convert::exchange_from_msg;
 use v2x_llm::Exchange;
-use v2x_ros::v2x_msgs::msg::{GroupAssignment, NegotiationRecord, PassOrder, PassOrderViewpoint, ReasonerExchange};
-use v2x_ros::{context_on_domain, topics, RosError, V2xNode};
+use v2x_ros::v2x_msgs::msg::{GroupAssignment, NegotiationRecord, PassOrder, ReasonerExchange};
+use v2x_ros::v2x_msgs::RosMessage;
+use v2x_ros::{context_on_domain, topics, RosError, Topic, V2xNode};
 
 use crate::record::GroupRounds;
 
@@ -52,6 +53,11 @@ impl Observation {
         out
     }
 
+    /// The message received on `topic`, or `None` after noting why it could not be read.
+    fn read<M: RosMessage, E: std::fmt::Display>(&mut self, topic: &Topic<M>, received: Result<M, E>) -> Option<M> {
+        received.map_err(|e| self.errors.push(format!("{}: {e}", topic.name()))).ok()
+    }
+
     /// The LLM exchanges as transcript entries (what `--reasoner replay` reads).
     ///
     /// # Errors
@@ -86,25 +92,12 @@ pub async fn observe(domain_id: u16, stop: impl std::future::Future<Output = ()>
     loop {
         tokio::select! {
             () = &mut stop => break,
-            m = groups.recv() => match m {
-                Ok(g) => note_division(&mut seen, &g),
-                Err(e) => seen.errors.push(format!("{}: {e}", topics::GROUPS.name())),
-            },
-            m = records.recv() => match m {
-                Ok(r) => seen.records.push(r),
-                Err(e) => seen.errors.push(format!("{}: {e}", topics::NEGOTIATION_RECORDS.name())),
-            },
-            m = exchanges.recv() => match m {
-                Ok(x) => seen.exchanges.push(x),
-                Err(e) => seen.errors.push(format!("{}: {e}", topics::REASONER_EXCHANGES.name())),
-            },
-            m = viewpoints.recv() => match m {
-                Ok::<PassOrderViewpoint, _>(_) => seen.viewpoints += 1,
-                Err(e) => seen.errors.push(format!("{}: {e}", topics::VIEWPOINTS.name())),
-            },
-            m = local.recv() => match m {
-                Ok::<PassOrder, _>(o) => if o.source == PassOrder::SOURCE_INDIVIDUAL { seen.individual_orders += 1 },
-                Err(e) => seen.errors.push(format!("{}: {e}", topics::LOCAL_ORDERS.name())),
+            m = groups.recv() => if let Some(g) = seen.read(&topics::GROUPS, m) { note_division(&mut seen, &g) },
+            m = records.recv() => if let Some(r) = seen.read(&topics::NEGOTIATION_RECORDS, m) { seen.records.push(r) },
+            m = exchanges.recv() => if let Some(x) = seen.read(&topics::REASONER_EXCHANGES, m) { seen.exchanges.push(x) },
+            m = viewpoints.recv() => if seen.read(&topics::VIEWPOINTS, m).is_some() { seen.viewpoints += 1 },
+            m = local.recv() => if let Some(o) = seen.read(&topics::LOCAL_ORDERS, m) {
+                if o.source == PassOrder::SOURCE_INDIVIDUAL { seen.individual_orders += 1 }
             },
         }
     }

@@ -198,6 +198,10 @@ fn cell(method: Method, vehicles: usize, eps: &[&EpisodeRecord]) -> Cell {
     }
 }
 
+fn pct(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".to_owned(), |r| format!("{:.0}%", 100.0 * r))
+}
+
 fn opt(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(|| "-".to_owned(), |x| format!("{x:.digits$}"))
 }
@@ -218,7 +222,7 @@ impl Summary {
                 c.episodes,
                 c.failed,
                 100.0 * c.safe_passage_rate,
-                c.collision_rate.map_or("-".to_owned(), |r| format!("{:.0}%", 100.0 * r)),
+                pct(c.collision_rate),
                 opt(c.pet.map(|p| p.min), 2),
                 opt(c.pet.map(|p| p.p5), 2),
                 opt(c.pet.map(|p| p.median), 2),
@@ -254,7 +258,7 @@ impl Summary {
                     c.method.label(),
                     c.vehicles,
                     l.calls,
-                    l.valid_rate.map_or("-".to_owned(), |r| format!("{:.0}%", 100.0 * r)),
+                    pct(l.valid_rate),
                     l.invalid,
                     l.failed,
                     opt(l.prompt_tokens.map(|s| s.mean), 0),
