@@ -72,10 +72,6 @@ class GraphSpec:
         return self.record_dir / f"bag_{self.mode}_n{self.vehicles}_s{self.seed}"
 
     def validate(self) -> None:
-        if self.sync not in ("lockstep", "realtime"):
-            raise ValueError("--sync must be lockstep or realtime")
-        if not self.realtime_factor > 0:
-            raise ValueError("--realtime-factor must be > 0")
         if not 0 <= self.domain_id <= 232:
             raise ValueError("--domain-id must be in 0..232")
         binaries = ["v2x", "group_divider", "vehicle_agent", "rsu_negotiator", "action_planner"]
@@ -101,12 +97,8 @@ class GraphSpec:
         if self.reasoner is not None:
             cmd += ["--reasoner", self.reasoner]
         cmd += [f"--node-arg={a}" for a in self.node_args]
-        # Timing options go to the bridge like its other arguments, only when not the default.
-        timing = [] if self.sync == "lockstep" else ["--sync", self.sync]
-        if self.realtime_factor != 1.0:
-            timing += ["--realtime-factor", str(self.realtime_factor)]
-        bridge = [*timing, *self.bridge_args]
-        cmd += [f"--bridge-arg={a}" for a in bridge]
+        cmd += ["--sync", self.sync, "--realtime-factor", str(self.realtime_factor)]
+        cmd += [f"--bridge-arg={a}" for a in self.bridge_args]
         return plan(cmd)
 
 

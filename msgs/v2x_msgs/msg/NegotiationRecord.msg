@@ -28,7 +28,9 @@ string[] rule_violations
 # Name of the reasoner that was asked (e.g. "rule", "smollm2").
 string reasoner
 
-# The text sent to the reasoner and its reply, verbatim.
+# The round's reasoner calls: each structured request and its reply as JSON, headed by its
+# kind ("[classify]", "[resolve]", ...). What an LLM was actually sent (the rendered prompt)
+# is in its ReasonerExchange messages.
 string request
 string reply
 

@@ -7,13 +7,14 @@ use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use v2x_core::kinematics::Limits;
-use v2x_experiment::graph::{EpisodeSpec, GraphConfig, ReasonerSetup};
+use v2x_experiment::graph::{EpisodeSpec, ReasonerSetup};
 use v2x_experiment::llm_server::LlmServer;
 use v2x_experiment::report::{append_jsonl, write_report};
 use v2x_experiment::runner::{run_all, RunOptions};
-use v2x_experiment::timing::SyncMode;
 use v2x_experiment::Grid;
-use v2x_graph::{DecisionArgs, ReasonerKind};
+use v2x_graph::ReasonerKind;
+
+use crate::graph::GraphOptions;
 
 #[derive(Args, Debug)]
 pub struct ExperimentArgs {
@@ -26,33 +27,15 @@ pub struct ExperimentArgs {
     /// Seeds, e.g. 0-9.
     #[arg(long, default_value = "0-9")]
     pub seeds: String,
-    /// Reasoner of the negotiating nodes: rule (deterministic, default), embedded (SmolLM2
-    /// served to every node by one `v2x llm-serve` this run starts), openai (a server at
-    /// --llm-url or $V2X_LLM_BASE_URL), replay (the transcripts of --replay-from).
-    #[arg(long, value_enum, default_value_t = ReasonerKind::Rule)]
-    pub reasoner: ReasonerKind,
-    /// openai: the server's base URL up to /v1 (default: the nodes' $V2X_LLM_BASE_URL).
-    #[arg(long)]
-    pub llm_url: Option<String>,
-    /// openai: the model name (default: the nodes' $V2X_LLM_MODEL).
-    #[arg(long)]
-    pub llm_model: Option<String>,
     /// replay: the output directory of the run to replay (its episodes' exchanges.jsonl).
     #[arg(long)]
     pub replay_from: Option<PathBuf>,
-    /// LLM reasoners: wall seconds one negotiation may take (viewpoint, group, RSU); the
-    /// nodes' and the bridge's timeouts are nested above it, and the simulation waits.
-    #[arg(long, default_value_t = 120.0)]
-    pub llm_budget: f64,
     /// embedded: inference threads of the model server.
     #[arg(long, default_value_t = 2)]
     pub llm_threads: usize,
     /// Output directory.
     #[arg(long, default_value = "runs/experiment")]
     pub out: PathBuf,
-    /// Safety time gap between conflicting vehicles (s); default: the planner's.
-    #[arg(long)]
-    pub dt_safe: Option<f64>,
     /// Parallel episodes, each on its own ROS domain.
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
@@ -73,26 +56,8 @@ pub struct ExperimentArgs {
     /// Render these episodes to GIF: `method:vehicles:seed`, comma separated.
     #[arg(long, default_value = "")]
     pub gif: String,
-    /// Directory of the node executables (default: beside this `v2x`).
-    #[arg(long)]
-    pub bin_dir: Option<PathBuf>,
-    /// The bridge command.
-    #[arg(long, default_value = "v2x-bridge")]
-    pub bridge: PathBuf,
-    /// Extra argument for every Rust node (repeatable).
-    #[arg(long = "node-arg", allow_hyphen_values = true)]
-    pub node_args: Vec<String>,
-    /// lockstep: the simulation waits for every command (reproducible); realtime:
-    /// simulated time runs at wall rate, late commands are not waited for and a vehicle
-    /// without a valid one performs its minimal-risk manoeuvre.
-    #[arg(long, default_value_t = SyncMode::Lockstep)]
-    pub sync: SyncMode,
-    /// realtime: simulated seconds per wall second.
-    #[arg(long, default_value_t = 1.0)]
-    pub realtime_factor: f64,
-    /// Extra argument for the bridge (repeatable).
-    #[arg(long = "bridge-arg", allow_hyphen_values = true)]
-    pub bridge_args: Vec<String>,
+    #[command(flatten)]
+    pub graph: GraphOptions,
 }
 
 fn parse_gif(spec: &str) -> anyhow::Result<Vec<EpisodeSpec>> {
@@ -114,37 +79,27 @@ fn parse_gif(spec: &str) -> anyhow::Result<Vec<EpisodeSpec>> {
 
 /// The nodes' reasoner, and the model server this run keeps alive for them (embedded).
 fn reasoner_setup(args: &ExperimentArgs) -> anyhow::Result<(ReasonerSetup, Option<LlmServer>)> {
+    let g = &args.graph;
+    g.check_reasoner_options()?;
     let only = |given: bool, option: &str, kind: ReasonerKind, name: &str| {
         anyhow::ensure!(
-            !given || args.reasoner == kind,
+            !given || g.reasoner == kind,
             "{option} only applies to --reasoner {name}"
         );
         Ok(())
     };
-    only(
-        args.llm_url.is_some(),
-        "--llm-url",
-        ReasonerKind::Openai,
-        "openai",
-    )?;
-    only(
-        args.llm_model.is_some(),
-        "--llm-model",
-        ReasonerKind::Openai,
-        "openai",
-    )?;
     only(
         args.replay_from.is_some(),
         "--replay-from",
         ReasonerKind::Replay,
         "replay",
     )?;
-    Ok(match args.reasoner {
+    Ok(match g.reasoner {
         ReasonerKind::Rule => (ReasonerSetup::Rule, None),
         ReasonerKind::Openai => (
             ReasonerSetup::Server {
-                url: args.llm_url.clone(),
-                model: args.llm_model.clone(),
+                url: g.llm_url.clone(),
+                model: g.llm_model.clone(),
                 ours: false,
             },
             None,
@@ -189,44 +144,22 @@ fn reasoner_setup(args: &ExperimentArgs) -> anyhow::Result<(ReasonerSetup, Optio
 
 pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     let grid = Grid::parse(&args.methods, &args.vehicles, &args.seeds)?;
-    if let Some(dt_safe) = args.dt_safe {
-        // Checked as the nodes check it, before any episode starts.
-        DecisionArgs {
-            dt_safe,
-            ..DecisionArgs::default()
-        }
-        .decision_options()?;
-    }
-    let episode_timeout = args
-        .episode_timeout
-        .unwrap_or(if args.reasoner == ReasonerKind::Rule {
-            180.0
-        } else {
-            3600.0
-        });
+    let episode_timeout =
+        args.episode_timeout
+            .unwrap_or(if args.graph.reasoner == ReasonerKind::Rule {
+                180.0
+            } else {
+                3600.0
+            });
     anyhow::ensure!(
         episode_timeout.is_finite() && episode_timeout > 0.0,
         "--episode-timeout must be positive"
     );
-    anyhow::ensure!(
-        args.llm_budget.is_finite() && args.llm_budget > 0.0,
-        "--llm-budget must be positive"
-    );
-    anyhow::ensure!(
-        args.realtime_factor.is_finite() && args.realtime_factor > 0.0,
-        "--realtime-factor must be positive"
-    );
-    let bin_dir = match &args.bin_dir {
-        Some(d) => d.clone(),
-        None => std::env::current_exe()?
-            .parent()
-            .context("v2x has no directory")?
-            .to_path_buf(),
-    };
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let (reasoner, _server) = reasoner_setup(args)?;
-    let recorder = bin_dir.join("recorder");
+    let graph = args.graph.config(reasoner)?;
+    let recorder = graph.bin_dir.join("recorder");
     if args.record {
         anyhow::ensure!(
             recorder.is_file(),
@@ -235,15 +168,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
         );
     }
     let opts = RunOptions {
-        graph: GraphConfig {
-            bin_dir,
-            bridge: args.bridge.clone(),
-            reasoner,
-            llm_budget_s: args.llm_budget,
-            dt_safe: args.dt_safe,
-            node_args: args.node_args.clone(),
-            bridge_args: args.bridge_args.clone(),
-        },
+        graph,
         out_dir: args.out.clone(),
         episode_timeout: Duration::from_secs_f64(episode_timeout),
         domain_base: args.domain_base,
@@ -252,8 +177,6 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
         recorder: args.record.then_some(recorder),
         gif: parse_gif(&args.gif)?,
         limits: Limits::default(),
-        sync: args.sync,
-        realtime_factor: args.realtime_factor,
     };
     let episodes: Vec<EpisodeSpec> = grid
         .episodes()
@@ -304,10 +227,15 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
         bar.inc(1);
     });
     bar.finish();
-    let files = write_report(&args.out, &grid.methods, &records).map_err(anyhow::Error::msg)?;
+    let files = write_report(&args.out, &grid.methods, &records)?;
     println!("{} episodes, {failed} failed. Report:", records.len());
     for f in files {
         println!("  {}", f.display());
     }
+    anyhow::ensure!(
+        records.is_empty() || failed < records.len(),
+        "no episode could run (see the failures above and the logs in {})",
+        args.out.join("episodes").display()
+    );
     Ok(())
 }

@@ -8,10 +8,108 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 use v2x_experiment::graph::{EpisodeSpec, GraphConfig, ReasonerSetup};
+use v2x_experiment::timing::SyncMode;
 use v2x_experiment::Method;
 use v2x_graph::{DecisionArgs, ReasonerKind};
 
 use crate::io::print_json;
+
+/// How the graph of an episode is composed: options shared by `v2x graph` and
+/// `v2x experiment`, checked once ([`GraphOptions::config`]).
+#[derive(Args, Debug)]
+pub struct GraphOptions {
+    /// Directory of the node executables (default: beside this `v2x`).
+    #[arg(long)]
+    pub bin_dir: Option<PathBuf>,
+    /// The bridge command.
+    #[arg(long, default_value = "v2x-bridge")]
+    pub bridge: PathBuf,
+    /// Safety time gap between conflicting vehicles (s); default: the nodes'.
+    #[arg(long)]
+    pub dt_safe: Option<f64>,
+    /// Reasoner of the negotiating nodes: rule (deterministic, default), embedded, openai
+    /// (a server at --llm-url or the nodes' $V2X_LLM_BASE_URL), replay (`v2x experiment
+    /// --replay-from`).
+    #[arg(long, value_enum, default_value_t = ReasonerKind::Rule)]
+    pub reasoner: ReasonerKind,
+    /// openai: the server's base URL up to /v1 (default: the nodes' $V2X_LLM_BASE_URL).
+    #[arg(long)]
+    pub llm_url: Option<String>,
+    /// openai: the model name (default: the nodes' $V2X_LLM_MODEL).
+    #[arg(long)]
+    pub llm_model: Option<String>,
+    /// LLM reasoners: wall seconds one negotiation may take (viewpoint, group, RSU); the
+    /// nodes' and the bridge's timeouts are nested above it.
+    #[arg(long, default_value_t = 120.0)]
+    pub llm_budget: f64,
+    /// lockstep: the simulation waits for every command (reproducible); realtime:
+    /// simulated time runs at wall rate, late commands are not waited for and a vehicle
+    /// without a valid one performs its minimal-risk manoeuvre.
+    #[arg(long, default_value_t = SyncMode::Lockstep)]
+    pub sync: SyncMode,
+    /// realtime: simulated seconds per wall second.
+    #[arg(long, default_value_t = 1.0)]
+    pub realtime_factor: f64,
+    /// Extra argument for every Rust node (repeatable).
+    #[arg(long = "node-arg", allow_hyphen_values = true)]
+    pub node_args: Vec<String>,
+    /// Extra argument for the bridge (repeatable).
+    #[arg(long = "bridge-arg", allow_hyphen_values = true)]
+    pub bridge_args: Vec<String>,
+}
+
+impl GraphOptions {
+    /// Fails unless the LLM server options go with `--reasoner openai`.
+    pub fn check_reasoner_options(&self) -> anyhow::Result<()> {
+        for (option, given) in [
+            ("--llm-url", self.llm_url.is_some()),
+            ("--llm-model", self.llm_model.is_some()),
+        ] {
+            anyhow::ensure!(
+                !given || self.reasoner == ReasonerKind::Openai,
+                "{option} only applies to --reasoner openai"
+            );
+        }
+        Ok(())
+    }
+
+    /// The composition with `reasoner`, every option checked as the nodes check it.
+    pub fn config(&self, reasoner: ReasonerSetup) -> anyhow::Result<GraphConfig> {
+        if let Some(dt_safe) = self.dt_safe {
+            DecisionArgs {
+                dt_safe,
+                ..DecisionArgs::default()
+            }
+            .decision_options()?;
+        }
+        anyhow::ensure!(
+            self.llm_budget.is_finite() && self.llm_budget > 0.0,
+            "--llm-budget must be positive"
+        );
+        anyhow::ensure!(
+            self.realtime_factor.is_finite() && self.realtime_factor > 0.0,
+            "--realtime-factor must be positive"
+        );
+        let bin_dir = match &self.bin_dir {
+            Some(d) => d.clone(),
+            None => std::env::current_exe()?
+                .parent()
+                .context("v2x has no directory")?
+                .to_path_buf(),
+        };
+        Ok(GraphConfig {
+            bin_dir,
+            bridge: self.bridge.clone(),
+            reasoner,
+            llm_budget_s: self.llm_budget,
+            dt_safe: self.dt_safe,
+            sync: self.sync,
+            realtime_factor: self.realtime_factor,
+            node_args: self.node_args.clone(),
+            bridge_args: self.bridge_args.clone(),
+        })
+    }
+}
 
 /// Arguments of `v2x graph`.
 #[derive(Args, Debug)]
@@ -32,82 +130,26 @@ pub struct GraphArgs {
     /// Where the bridge writes the episode summary (default: nowhere).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Directory of the node executables (default: beside this `v2x`).
-    #[arg(long)]
-    pub bin_dir: Option<PathBuf>,
-    /// The bridge command.
-    #[arg(long, default_value = "v2x-bridge")]
-    pub bridge: PathBuf,
-    /// Safety time gap between conflicting vehicles (s); default: the nodes'.
-    #[arg(long)]
-    pub dt_safe: Option<f64>,
-    /// Reasoner of the negotiating nodes: rule, embedded (each node loads the model) or
-    /// openai (a server at --llm-url or the nodes' $V2X_LLM_BASE_URL).
-    #[arg(long, value_enum, default_value_t = ReasonerKind::Rule)]
-    pub reasoner: ReasonerKind,
-    /// openai: the server's base URL up to /v1.
-    #[arg(long)]
-    pub llm_url: Option<String>,
-    /// openai: the model name.
-    #[arg(long)]
-    pub llm_model: Option<String>,
-    /// LLM reasoners: wall seconds one negotiation may take (the timeouts are nested
-    /// above it, as in `v2x experiment`).
-    #[arg(long, default_value_t = 120.0)]
-    pub llm_budget: f64,
-    /// Extra argument for every Rust node (repeatable).
-    #[arg(long = "node-arg", allow_hyphen_values = true)]
-    pub node_args: Vec<String>,
-    /// Extra argument for the bridge (repeatable).
-    #[arg(long = "bridge-arg", allow_hyphen_values = true)]
-    pub bridge_args: Vec<String>,
+    #[command(flatten)]
+    pub graph: GraphOptions,
 }
 
 /// Runs `v2x graph`: prints `[{"name", "program", "args", "env"}, ...]`, bridge last.
 pub fn run(args: &GraphArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.vehicles >= 1, "--vehicles must be at least 1");
-    if let Some(dt_safe) = args.dt_safe {
-        DecisionArgs {
-            dt_safe,
-            ..DecisionArgs::default()
-        }
-        .decision_options()?;
-    }
-    anyhow::ensure!(
-        args.llm_budget.is_finite() && args.llm_budget > 0.0,
-        "--llm-budget must be positive"
-    );
-    let openai = args.reasoner == ReasonerKind::Openai;
-    anyhow::ensure!(
-        openai || (args.llm_url.is_none() && args.llm_model.is_none()),
-        "--llm-url and --llm-model only apply to --reasoner openai"
-    );
-    let reasoner = match args.reasoner {
+    let g = &args.graph;
+    g.check_reasoner_options()?;
+    let reasoner = match g.reasoner {
         ReasonerKind::Rule => ReasonerSetup::Rule,
         ReasonerKind::Embedded => ReasonerSetup::Embedded,
         ReasonerKind::Openai => ReasonerSetup::Server {
-            url: args.llm_url.clone(),
-            model: args.llm_model.clone(),
+            url: g.llm_url.clone(),
+            model: g.llm_model.clone(),
             ours: false,
         },
         other => anyhow::bail!("--reasoner {other:?}: use `v2x experiment --reasoner replay`"),
     };
-    let bin_dir = match &args.bin_dir {
-        Some(d) => d.clone(),
-        None => std::env::current_exe()?
-            .parent()
-            .context("v2x has no directory")?
-            .to_path_buf(),
-    };
-    let config = GraphConfig {
-        bin_dir,
-        bridge: args.bridge.clone(),
-        reasoner,
-        llm_budget_s: args.llm_budget,
-        dt_safe: args.dt_safe,
-        node_args: args.node_args.clone(),
-        bridge_args: args.bridge_args.clone(),
-    };
+    let config = g.config(reasoner)?;
     let episode = EpisodeSpec {
         method: args.mode,
         vehicles: args.vehicles,

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use v2x_core::modes::Mode;
 
 use crate::grid::Method;
+use crate::timing::SyncMode;
 
 /// The reasoner of the negotiating nodes (vehicle agents and RSU) and how they reach it.
 #[derive(Debug, Clone, PartialEq)]
@@ -52,6 +53,10 @@ pub struct GraphConfig {
     pub llm_budget_s: f64,
     /// Safety time gap (s); `None` keeps the nodes' default.
     pub dt_safe: Option<f64>,
+    /// How simulated time advances (the bridge's `--sync`).
+    pub sync: SyncMode,
+    /// Real time: simulated seconds per wall second.
+    pub realtime_factor: f64,
     /// Extra arguments for every Rust node.
     pub node_args: Vec<String>,
     /// Extra arguments for the bridge.
@@ -234,6 +239,7 @@ impl GraphConfig {
             bridge_args.extend(["--out".into(), summary.display().to_string()]);
         }
         bridge_args.extend(self.llm_timeouts("bridge"));
+        bridge_args.extend(self.sync.bridge_args(self.realtime_factor));
         bridge_args.extend(self.bridge_args.iter().cloned());
         out.push(ProcessSpec {
             name: "bridge".into(),
@@ -256,6 +262,8 @@ mod tests {
             reasoner: ReasonerSetup::Rule,
             llm_budget_s: 60.0,
             dt_safe: Some(2.0),
+            sync: SyncMode::Lockstep,
+            realtime_factor: 1.0,
             node_args: vec![],
             bridge_args: vec![],
         }
@@ -321,6 +329,28 @@ mod tests {
             Some(Path::new("e.json")),
         );
         assert!(fcfs.iter().all(|p| !p.name.starts_with("vehicle_agent")));
+    }
+
+    #[test]
+    fn real_time_is_the_bridges_business_only() {
+        let episode = EpisodeSpec {
+            method: Method::Mode(Mode::Iign),
+            vehicles: 2,
+            seed: 0,
+        };
+        let lockstep = config().processes(&episode, 0, None);
+        let realtime = GraphConfig {
+            sync: SyncMode::Realtime,
+            realtime_factor: 0.5,
+            ..config()
+        }
+        .processes(&episode, 0, None);
+        let (bridge, rest) = realtime.split_last().unwrap();
+        assert_eq!(&lockstep[..lockstep.len() - 1], rest);
+        let tail = &bridge.args[bridge.args.len() - 4..];
+        assert_eq!(tail, ["--sync", "realtime", "--realtime-factor", "0.5"]);
+        let lockstep_bridge = lockstep.last().unwrap();
+        assert!(!lockstep_bridge.args.contains(&"--sync".to_owned()));
     }
 
     #[test]

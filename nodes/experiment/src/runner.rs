@@ -17,7 +17,6 @@ use crate::graph::{transcript_path, EpisodeSpec, GraphConfig, ProcessSpec, Reaso
 use crate::observer::{observe, Observation};
 use crate::record::{EpisodeRecord, LlmUse};
 use crate::supervisor::Supervisor;
-use crate::timing::SyncMode;
 
 /// How to run episodes.
 #[derive(Debug, Clone)]
@@ -39,10 +38,6 @@ pub struct RunOptions {
     pub gif: Vec<EpisodeSpec>,
     /// Free flow for the delay metric.
     pub limits: Limits,
-    /// How simulated time advances (the bridge's `--sync`).
-    pub sync: SyncMode,
-    /// Real time: simulated seconds per wall second.
-    pub realtime_factor: f64,
 }
 
 /// The bag directory of an episode (inside its directory): `bag_<method>_n<N>_s<seed>`.
@@ -105,11 +100,6 @@ fn run_in(
     let mut processes = opts
         .graph
         .processes(episode, domain_id, Some(&summary_path));
-    if let Some(bridge) = processes.iter_mut().find(|p| p.name == "bridge") {
-        bridge
-            .args
-            .extend(opts.sync.bridge_args(opts.realtime_factor));
-    }
     if opts.gif.contains(episode) {
         if let Some(bridge) = processes.last_mut() {
             bridge.args.extend([
@@ -256,7 +246,7 @@ fn run_in(
         reasoner_calls: observation.reasoner_calls(),
         llm,
         rounds,
-        sync: opts.sync,
+        sync: opts.graph.sync,
         steps: metrics.steps,
         timing: metrics.timing,
         sim_s: metrics.sim_s,
@@ -305,6 +295,7 @@ mod tests {
     use super::*;
     use crate::graph::ReasonerSetup;
     use crate::grid::Method;
+    use crate::timing::SyncMode;
 
     #[test]
     fn an_episode_that_fails_to_run_is_retried_and_reported_with_every_reason() {
@@ -316,6 +307,8 @@ mod tests {
                 reasoner: ReasonerSetup::Rule,
                 llm_budget_s: 60.0,
                 dt_safe: None,
+                sync: SyncMode::Lockstep,
+                realtime_factor: 1.0,
                 node_args: Vec::new(),
                 bridge_args: Vec::new(),
             },
@@ -327,8 +320,6 @@ mod tests {
             recorder: None,
             gif: Vec::new(),
             limits: Limits::default(),
-            sync: SyncMode::Lockstep,
-            realtime_factor: 1.0,
         };
         let episode = EpisodeSpec {
             method: Method::Idm,

@@ -43,13 +43,18 @@ impl fmt::Display for SyncMode {
     }
 }
 
+/// A sync mode that is neither `lockstep` nor `realtime`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("sync must be lockstep or realtime, got {0:?}")]
+pub struct UnknownSyncMode(pub String);
+
 impl FromStr for SyncMode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownSyncMode;
+    fn from_str(s: &str) -> Result<Self, UnknownSyncMode> {
         match s {
             "lockstep" => Ok(Self::Lockstep),
             "realtime" => Ok(Self::Realtime),
-            _ => Err(format!("sync must be lockstep or realtime, got {s:?}")),
+            _ => Err(UnknownSyncMode(s.to_owned())),
         }
     }
 }

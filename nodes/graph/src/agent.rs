@@ -19,18 +19,20 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use async_trait::async_trait;
 use v2x_core::modes::{ivd_belief, DecisionOptions, Mode};
 use v2x_core::negotiation::{conclude, viewpoint_request, ReasonerError, ViewpointReply};
 use v2x_core::schedule::fcfs;
 use v2x_msgs::msg;
 
 use crate::convert::{
-    intra_records, order_msg, viewpoint_from_msg, viewpoint_msg, Division, Group, OrderSource,
-    ViewpointIn,
+    exchange_msgs, intra_records, order_msg, viewpoint_from_msg, viewpoint_msg, Division, Group,
+    OrderSource, ViewpointIn,
 };
-use crate::division::{DivisionFeed, FeedInput, Started};
-use crate::outputs::{Level, Outputs};
-use crate::reasoner::{NodeReasoner, Transcribing};
+use crate::feed::{DivisionFeed, Started};
+use crate::io::{Event, Input, Level, Logic, Output, Outputs};
+use crate::reasoner::NodeReasoner;
+use crate::transcript::Transcribing;
 use crate::world::Frame;
 
 /// Options of a vehicle agent.
@@ -121,10 +123,10 @@ impl VehicleAgent {
         &self.id
     }
 
-    /// Takes the map, the states of a step or a division message.
-    pub async fn on_input(&mut self, input: FeedInput<'_>, now: Instant) -> Outputs {
+    /// Takes the map, the states of a step or a division message (other events: nothing).
+    async fn on_input(&mut self, event: &Event, now: Instant) -> Outputs {
         let mut out = Outputs::default();
-        let started = self.feed.take(input, &mut out);
+        let started = self.feed.take(event, &mut out);
         self.start(started, now, &mut out).await;
         out
     }
@@ -246,8 +248,12 @@ impl VehicleAgent {
             &self.opts.decision,
         )
         .await;
-        self.reasoner
-            .publish_exchanges(&self.id, &frame.header.stamp, division.division_id, out);
+        out.exchanges.extend(exchange_msgs(
+            self.reasoner.take_exchanges(),
+            &self.id,
+            &frame.header.stamp,
+            division.division_id,
+        ));
         let (order, source) = match belief {
             Ok((belief, _)) => (belief.order, OrderSource::Individual),
             Err(e) => {
@@ -313,8 +319,12 @@ impl VehicleAgent {
         if expects {
             self.reasoner.set_budget(self.opts.viewpoint_timeout);
             let reply = self.reasoner.get().viewpoint(&request).await;
-            self.reasoner
-                .publish_exchanges(&self.id, &stamp, division.division_id, out);
+            out.exchanges.extend(exchange_msgs(
+                self.reasoner.take_exchanges(),
+                &self.id,
+                &stamp,
+                division.division_id,
+            ));
             // A failed viewpoint is published as an abstention (no decisions), so the
             // coordinator need not wait for it.
             let reply = reply.unwrap_or_else(|e| {
@@ -405,8 +415,12 @@ impl VehicleAgent {
         .await;
         let calls = transcribing.into_calls();
         let stamp = c.frame.header.stamp.clone();
-        self.reasoner
-            .publish_exchanges(&self.id, &stamp, c.division_id, out);
+        out.exchanges.extend(exchange_msgs(
+            self.reasoner.take_exchanges(),
+            &self.id,
+            &stamp,
+            c.division_id,
+        ));
         let (order, source) = match result {
             Ok(outcome) => {
                 out.records.extend(intra_records(
@@ -453,6 +467,29 @@ impl VehicleAgent {
     }
 }
 
+#[async_trait]
+impl Logic for VehicleAgent {
+    const NAME: &'static str = "vehicle_agent";
+    const INPUTS: &'static [Input] = &[Input::Map, Input::States, Input::Groups, Input::Viewpoints];
+    const OUTPUTS: &'static [Output] = &[
+        Output::Viewpoints,
+        Output::LocalOrders,
+        Output::Records,
+        Output::Exchanges,
+    ];
+
+    async fn handle(&mut self, event: Event, now: Instant) -> Outputs {
+        match event {
+            Event::Viewpoint(m) => self.on_viewpoint(&m, now).await,
+            other => self.on_input(&other, now).await,
+        }
+    }
+
+    async fn tick(&mut self, now: Instant) -> Outputs {
+        self.on_tick(now).await
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use std::sync::Arc;
@@ -494,10 +531,10 @@ mod tests {
         now: Instant,
     ) -> Outputs {
         let states = states_msg(step, &cars());
-        let mut out = block_on(agent.on_input(FeedInput::Map(&map_msg()), now));
-        out.extend(block_on(agent.on_input(FeedInput::States(&states), now)));
+        let mut out = block_on(agent.handle(Event::Map(map_msg()), now));
+        out.extend(block_on(agent.handle(Event::States(states.clone()), now)));
         let g = groups_msg(&states.header, step, division_id, groups, None);
-        out.extend(block_on(agent.on_input(FeedInput::Groups(&g), now)));
+        out.extend(block_on(agent.handle(Event::Groups(g.clone()), now)));
         out
     }
 

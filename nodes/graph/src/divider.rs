@@ -6,12 +6,15 @@
 //! force, the division id goes up by one. Every step gets a division message, so that
 //! the other nodes know which division is in force at that step.
 
+use std::time::Instant;
+
+use async_trait::async_trait;
 use v2x_core::grouping::{divide_groups, GroupingOptions};
 use v2x_msgs::msg::{self, GroupAssignment};
 
 use crate::convert::groups_msg;
 use crate::error::InputResult;
-use crate::outputs::{take_map, take_states, Level, Outputs};
+use crate::io::{Event, Input, Level, Logic, Output, Outputs};
 use crate::world::{Frame, World};
 
 /// Options of the divider.
@@ -63,7 +66,7 @@ impl GroupDivider {
     /// Takes the map (and answers the states that waited for it).
     pub fn on_map(&mut self, m: &msg::IntersectionMap) -> Outputs {
         let mut out = Outputs::default();
-        for frame in take_map(&mut self.world, m, &mut out) {
+        for frame in self.world.take_map(m, &mut out) {
             self.divide(&frame, &mut out);
         }
         out
@@ -72,7 +75,7 @@ impl GroupDivider {
     /// Takes the states of a step: the division in force at that step.
     pub fn on_states(&mut self, m: &msg::VehicleStateArray) -> Outputs {
         let mut out = Outputs::default();
-        if let Some(frame) = take_states(&mut self.world, m, &mut out) {
+        if let Some(frame) = self.world.take_states(m, &mut out) {
             self.divide(&frame, &mut out);
         }
         out
@@ -147,6 +150,25 @@ impl GroupDivider {
             &f.groups,
             f.silhouette,
         ))
+    }
+}
+
+#[async_trait]
+impl Logic for GroupDivider {
+    const NAME: &'static str = "group_divider";
+    const INPUTS: &'static [Input] = &[Input::Map, Input::States];
+    const OUTPUTS: &'static [Output] = &[Output::Groups];
+
+    async fn handle(&mut self, event: Event, _now: Instant) -> Outputs {
+        match event {
+            Event::Map(m) => self.on_map(&m),
+            Event::States(m) => self.on_states(&m),
+            _ => Outputs::default(),
+        }
+    }
+
+    async fn tick(&mut self, _now: Instant) -> Outputs {
+        Outputs::default()
     }
 }
 

@@ -8,9 +8,11 @@
 //! | `action_planner` | [`planner::ActionPlanner`] | map, states, groups, local orders, pass order | commands |
 //!
 //! Each logic struct is plain code driven by messages and a clock passed in, so unit
-//! tests run it without DDS; [`run::run_node`] is the DDS loop around it. Messages
-//! are converted to and from core types in [`convert`] only; [`world::World`] keeps
-//! the map and the recent states of every node. Every output that derives from
+//! tests run it without DDS; it declares its topics and handles its messages through
+//! [`io::Logic`], next to its own code. [`run::run_node`] is the one DDS loop around any
+//! logic. Messages are converted to and from core types in [`convert`] only (one file per
+//! message family); [`world::World`] keeps the map and the recent states of every node;
+//! [`feed::DivisionFeed`] follows the divisions for the nodes that act once per division. Every output that derives from
 //! states names the step or division it was computed from, so that a lock-step run is
 //! the same whatever the DDS timing.
 #![deny(missing_docs)]
@@ -18,14 +20,15 @@
 pub mod agent;
 pub mod convert;
 pub mod divider;
-pub mod division;
 pub mod error;
+pub mod feed;
+pub mod io;
 pub mod options;
-pub mod outputs;
 pub mod planner;
 pub mod reasoner;
 pub mod rsu;
 pub mod run;
+pub mod transcript;
 pub mod world;
 
 #[cfg(test)]
@@ -34,7 +37,7 @@ mod pipeline_tests;
 pub(crate) mod testing;
 
 pub use error::{ConfigError, InputError, InputResult};
+pub use io::{Event, Logic, Outputs};
 pub use options::DecisionArgs;
-pub use outputs::Outputs;
 pub use reasoner::{make_reasoner, ReasonerArgs, ReasonerKind};
 pub use v2x_core::modes::Mode;

@@ -16,7 +16,7 @@ use v2x_msgs::msg;
 use crate::agent::{AgentOptions, VehicleAgent};
 use crate::convert::{exchange_from_msg, exchange_msg};
 use crate::divider::{DividerOptions, GroupDivider};
-use crate::division::FeedInput;
+use crate::io::{Event, Logic};
 use crate::planner::{ActionPlanner, PlannerNodeOptions};
 use crate::reasoner::NodeReasoner;
 use crate::rsu::{Rsu, RsuOptions};
@@ -112,9 +112,9 @@ impl Graph {
                 Msg::Groups(g) => {
                     self.groups.push(g.clone());
                     for a in &mut self.agents {
-                        outs.push(block_on(a.on_input(FeedInput::Groups(g), now)));
+                        outs.push(block_on(a.handle(Event::Groups(g.clone()), now)));
                     }
-                    outs.push(block_on(self.rsu.on_input(FeedInput::Groups(g), now)));
+                    outs.push(block_on(self.rsu.handle(Event::Groups(g.clone()), now)));
                     outs.push(self.planner.on_groups(g, now));
                 }
                 Msg::Viewpoint(v) => {
@@ -157,9 +157,9 @@ impl Graph {
     ) -> Vec<msg::AccelerationCommandArray> {
         let mut out = self.divider.on_map(m);
         for a in &mut self.agents {
-            out.extend(block_on(a.on_input(FeedInput::Map(m), now)));
+            out.extend(block_on(a.handle(Event::Map(m.clone()), now)));
         }
-        out.extend(block_on(self.rsu.on_input(FeedInput::Map(m), now)));
+        out.extend(block_on(self.rsu.handle(Event::Map(m.clone()), now)));
         out.extend(self.planner.on_map(m, now));
         self.deliver(out, now)
     }
@@ -173,9 +173,9 @@ impl Graph {
     ) -> Vec<msg::AccelerationCommandArray> {
         let mut out = Outputs::default();
         for a in &mut self.agents {
-            out.extend(block_on(a.on_input(FeedInput::States(m), now)));
+            out.extend(block_on(a.handle(Event::States(m.clone()), now)));
         }
-        out.extend(block_on(self.rsu.on_input(FeedInput::States(m), now)));
+        out.extend(block_on(self.rsu.handle(Event::States(m.clone()), now)));
         out.extend(self.planner.on_states(m, now));
         out.extend(self.divider.on_states(m));
         self.deliver(out, now)

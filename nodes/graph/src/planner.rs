@@ -15,6 +15,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use async_trait::async_trait;
 use v2x_core::modes::{plan_ign, plan_iign, plan_ivd, DecisionOptions, IvdBelief, Mode};
 use v2x_core::planner::VehiclePlan;
 use v2x_core::schedule::fcfs;
@@ -24,7 +25,7 @@ use v2x_msgs::msg;
 use crate::convert::{
     commands_msg, division_from_msg, order_from_msg, Division, OrderIn, OrderSource,
 };
-use crate::outputs::{take_map, take_states, Level, Outputs};
+use crate::io::{Event, Input, Level, Logic, Output, Outputs};
 use crate::world::{Frame, World, FRAMES_KEPT};
 
 /// Divisions whose orders are kept.
@@ -125,7 +126,7 @@ impl ActionPlanner {
     /// Takes the map.
     pub fn on_map(&mut self, m: &msg::IntersectionMap, now: Instant) -> Outputs {
         let mut out = Outputs::default();
-        for frame in take_map(&mut self.world, m, &mut out) {
+        for frame in self.world.take_map(m, &mut out) {
             self.set_pending(frame, now, &mut out);
         }
         self.try_answer(now, false, &mut out);
@@ -135,7 +136,7 @@ impl ActionPlanner {
     /// Takes the states of a step: answers at once if its orders are known.
     pub fn on_states(&mut self, m: &msg::VehicleStateArray, now: Instant) -> Outputs {
         let mut out = Outputs::default();
-        if let Some(frame) = take_states(&mut self.world, m, &mut out) {
+        if let Some(frame) = self.world.take_states(m, &mut out) {
             self.set_pending(frame, now, &mut out);
             self.try_answer(now, false, &mut out);
         }
@@ -453,6 +454,34 @@ impl ActionPlanner {
             &per_vehicle,
             |id| frame.zones_ahead(id),
         )
+    }
+}
+
+#[async_trait]
+impl Logic for ActionPlanner {
+    const NAME: &'static str = "action_planner";
+    const INPUTS: &'static [Input] = &[
+        Input::Map,
+        Input::States,
+        Input::Groups,
+        Input::LocalOrders,
+        Input::PassOrder,
+    ];
+    const OUTPUTS: &'static [Output] = &[Output::Commands];
+
+    async fn handle(&mut self, event: Event, now: Instant) -> Outputs {
+        match event {
+            Event::Map(m) => self.on_map(&m, now),
+            Event::States(m) => self.on_states(&m, now),
+            Event::Groups(m) => self.on_groups(&m, now),
+            Event::LocalOrder(m) => self.on_local_order(&m, now),
+            Event::PassOrder(m) => self.on_pass_order(&m, now),
+            Event::Viewpoint(_) => Outputs::default(),
+        }
+    }
+
+    async fn tick(&mut self, now: Instant) -> Outputs {
+        self.on_tick(now)
     }
 }
 

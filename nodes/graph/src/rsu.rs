@@ -13,17 +13,20 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use async_trait::async_trait;
 use v2x_core::modes::{DecisionOptions, Mode};
 use v2x_core::negotiation::{negotiate_global, GroupOrder};
 use v2x_core::schedule::{fcfs, optimal, SearchOptions};
 use v2x_msgs::msg;
 
 use crate::convert::{
-    global_entries, inter_records, order_from_msg, order_msg, Division, OrderIn, OrderSource,
+    exchange_msgs, global_entries, inter_records, order_from_msg, order_msg, Division, OrderIn,
+    OrderSource,
 };
-use crate::division::{DivisionFeed, FeedInput, Started};
-use crate::outputs::{Level, Outputs};
-use crate::reasoner::{NodeReasoner, Transcribing};
+use crate::feed::{DivisionFeed, Started};
+use crate::io::{Event, Input, Level, Logic, Output, Outputs};
+use crate::reasoner::NodeReasoner;
+use crate::transcript::Transcribing;
 use crate::world::Frame;
 
 /// Options of the roadside unit.
@@ -90,10 +93,10 @@ impl Rsu {
         }
     }
 
-    /// Takes the map, the states of a step or a division message.
-    pub async fn on_input(&mut self, input: FeedInput<'_>, now: Instant) -> Outputs {
+    /// Takes the map, the states of a step or a division message (other events: nothing).
+    async fn on_input(&mut self, event: &Event, now: Instant) -> Outputs {
         let mut out = Outputs::default();
-        let started = self.feed.take(input, &mut out);
+        let started = self.feed.take(event, &mut out);
         self.start(started, now, &mut out).await;
         out
     }
@@ -277,8 +280,12 @@ impl Rsu {
         .await;
         let calls = transcribing.into_calls();
         let stamp = p.frame.header.stamp.clone();
-        self.reasoner
-            .publish_exchanges("rsu", &stamp, d.division_id, out);
+        out.exchanges.extend(exchange_msgs(
+            self.reasoner.take_exchanges(),
+            "rsu",
+            &stamp,
+            d.division_id,
+        ));
         let entries = match result {
             Ok(outcome) => {
                 out.records.extend(inter_records(
@@ -321,6 +328,25 @@ impl Rsu {
         };
         out.pass_orders
             .push(order_msg(stamp, d.division_id, source, &entries, ""));
+    }
+}
+
+#[async_trait]
+impl Logic for Rsu {
+    const NAME: &'static str = "rsu_negotiator";
+    const INPUTS: &'static [Input] =
+        &[Input::Map, Input::States, Input::Groups, Input::LocalOrders];
+    const OUTPUTS: &'static [Output] = &[Output::PassOrder, Output::Records, Output::Exchanges];
+
+    async fn handle(&mut self, event: Event, now: Instant) -> Outputs {
+        match event {
+            Event::LocalOrder(m) => self.on_local_order(&m, now).await,
+            other => self.on_input(&other, now).await,
+        }
+    }
+
+    async fn tick(&mut self, now: Instant) -> Outputs {
+        self.on_tick(now).await
     }
 }
 

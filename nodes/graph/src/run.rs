@@ -1,10 +1,9 @@
-//! The DDS loop every node shares: subscriptions feeding one event queue, the node's
-//! [`Logic`] handling each event, its [`Outputs`] published and logged, a tick for
-//! timeouts, and a clean shutdown on SIGINT/SIGTERM.
+//! The DDS loop every node shares, and the only code here that knows DDS: the
+//! subscriptions a node's [`Logic`] declares feeding one event queue, its [`Outputs`]
+//! published and logged, a tick for timeouts, and a clean shutdown on SIGINT/SIGTERM.
 
 use std::time::{Duration, Instant};
 
-use async_trait::async_trait;
 use clap::{Args, ValueEnum};
 use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
@@ -15,8 +14,7 @@ use v2x_ros::{
     topics, Logger, RosError, Shutdown, Topic, TypedPublisher, TypedSubscription, V2xNode,
 };
 
-use crate::division::FeedInput;
-use crate::outputs::{Level, Outputs};
+use crate::io::{Event, Input, Level, Logic, Output, Outputs};
 
 /// Reader history of every subscription: deep enough that a burst (one order per
 /// vehicle, one viewpoint per member) is never cut while the node is busy.
@@ -24,59 +22,6 @@ const READER_DEPTH: usize = 256;
 
 /// How often the timeouts are checked.
 const TICK: Duration = Duration::from_millis(20);
-
-/// A message a node takes.
-#[derive(Debug, Clone)]
-pub enum Event {
-    /// `/v2x/map`.
-    Map(msg::IntersectionMap),
-    /// `/v2x/vehicle_states`.
-    States(msg::VehicleStateArray),
-    /// `/v2x/groups`.
-    Groups(msg::GroupAssignment),
-    /// `/v2x/negotiation/viewpoints`.
-    Viewpoint(msg::PassOrderViewpoint),
-    /// `/v2x/negotiation/local_orders`.
-    LocalOrder(msg::PassOrder),
-    /// `/v2x/pass_order`.
-    PassOrder(msg::PassOrder),
-}
-
-/// The topics a node subscribes to.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Input {
-    /// `/v2x/map`.
-    Map,
-    /// `/v2x/vehicle_states`.
-    States,
-    /// `/v2x/groups`.
-    Groups,
-    /// `/v2x/negotiation/viewpoints`.
-    Viewpoints,
-    /// `/v2x/negotiation/local_orders`.
-    LocalOrders,
-    /// `/v2x/pass_order`.
-    PassOrder,
-}
-
-/// The topics a node publishes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Output {
-    /// `/v2x/groups`.
-    Groups,
-    /// `/v2x/negotiation/viewpoints`.
-    Viewpoints,
-    /// `/v2x/negotiation/local_orders`.
-    LocalOrders,
-    /// `/v2x/pass_order`.
-    PassOrder,
-    /// `/v2x/negotiation/records`.
-    Records,
-    /// `/v2x/negotiation/exchanges`.
-    Exchanges,
-    /// `/v2x/acceleration_commands`.
-    Commands,
-}
 
 /// How long closing the node may take before the process exits anyway.
 const SHUTDOWN_GRACE: Duration = Duration::from_secs(2);
@@ -89,15 +34,6 @@ fn watchdog(grace: Duration) {
         eprintln!("error: the node did not close within {grace:?}; exiting");
         std::process::exit(1);
     });
-}
-
-/// A node's logic, driven by the loop.
-#[async_trait]
-pub trait Logic: Send {
-    /// Handles one message received at `now`.
-    async fn handle(&mut self, event: Event, now: Instant) -> Outputs;
-    /// Checks timeouts.
-    async fn tick(&mut self, now: Instant) -> Outputs;
 }
 
 /// Log level of a node.
@@ -245,26 +181,23 @@ impl Publishers {
     }
 }
 
-/// Runs node `name` until SIGINT/SIGTERM: subscribes to `inputs`, publishes `outputs`,
-/// and feeds every message to `logic`.
+/// Runs `logic` as ROS node [`Logic::NAME`] until SIGINT/SIGTERM: subscribes to its
+/// inputs, publishes its outputs, and feeds it every message.
 ///
 /// # Errors
 /// [`RosError`] if the node, a topic or the signal handlers cannot be set up.
-pub async fn run_node(
+pub async fn run_node<L: Logic>(
     args: &NodeArgs,
     default_namespace: &str,
-    name: &str,
-    inputs: &[Input],
-    outputs: &[Output],
-    mut logic: impl Logic,
+    mut logic: L,
 ) -> Result<(), RosError> {
     let shutdown = Shutdown::on_signals()?;
     let namespace = args.namespace.as_deref().unwrap_or(default_namespace);
-    let mut node = V2xNode::new(namespace, name)?;
+    let mut node = V2xNode::new(namespace, L::NAME)?;
     let logger = node.logger().clone();
     let (tx, mut rx) = mpsc::unbounded_channel();
     let mut tasks = Vec::new();
-    for input in inputs {
+    for input in L::INPUTS {
         let (tx, l) = (tx.clone(), logger.clone());
         tasks.push(match input {
             Input::Map => forward(subscribe(&mut node, &topics::MAP)?, tx, Event::Map, l),
@@ -296,7 +229,7 @@ pub async fn run_node(
         });
     }
     drop(tx);
-    let publishers = Publishers::new(&mut node, outputs)?;
+    let publishers = Publishers::new(&mut node, L::OUTPUTS)?;
     node.start_spinner()?;
     logger.info(format_args!(
         "{} up on domain {}",
@@ -332,73 +265,6 @@ pub async fn run_node(
     drop(publishers);
     node.shutdown().await;
     Ok(())
-}
-
-#[async_trait]
-impl Logic for crate::divider::GroupDivider {
-    async fn handle(&mut self, event: Event, _now: Instant) -> Outputs {
-        match event {
-            Event::Map(m) => self.on_map(&m),
-            Event::States(m) => self.on_states(&m),
-            _ => Outputs::default(),
-        }
-    }
-
-    async fn tick(&mut self, _now: Instant) -> Outputs {
-        Outputs::default()
-    }
-}
-
-#[async_trait]
-impl Logic for crate::agent::VehicleAgent {
-    async fn handle(&mut self, event: Event, now: Instant) -> Outputs {
-        match event {
-            Event::Map(m) => self.on_input(FeedInput::Map(&m), now).await,
-            Event::States(m) => self.on_input(FeedInput::States(&m), now).await,
-            Event::Groups(m) => self.on_input(FeedInput::Groups(&m), now).await,
-            Event::Viewpoint(m) => self.on_viewpoint(&m, now).await,
-            _ => Outputs::default(),
-        }
-    }
-
-    async fn tick(&mut self, now: Instant) -> Outputs {
-        self.on_tick(now).await
-    }
-}
-
-#[async_trait]
-impl Logic for crate::rsu::Rsu {
-    async fn handle(&mut self, event: Event, now: Instant) -> Outputs {
-        match event {
-            Event::Map(m) => self.on_input(FeedInput::Map(&m), now).await,
-            Event::States(m) => self.on_input(FeedInput::States(&m), now).await,
-            Event::Groups(m) => self.on_input(FeedInput::Groups(&m), now).await,
-            Event::LocalOrder(m) => self.on_local_order(&m, now).await,
-            _ => Outputs::default(),
-        }
-    }
-
-    async fn tick(&mut self, now: Instant) -> Outputs {
-        self.on_tick(now).await
-    }
-}
-
-#[async_trait]
-impl Logic for crate::planner::ActionPlanner {
-    async fn handle(&mut self, event: Event, now: Instant) -> Outputs {
-        match event {
-            Event::Map(m) => self.on_map(&m, now),
-            Event::States(m) => self.on_states(&m, now),
-            Event::Groups(m) => self.on_groups(&m, now),
-            Event::LocalOrder(m) => self.on_local_order(&m, now),
-            Event::PassOrder(m) => self.on_pass_order(&m, now),
-            Event::Viewpoint(_) => Outputs::default(),
-        }
-    }
-
-    async fn tick(&mut self, now: Instant) -> Outputs {
-        self.on_tick(now)
-    }
 }
 
 /// Runs a node's `main` future on a two-worker tokio runtime; exit status 0, or 1 with

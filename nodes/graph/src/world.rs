@@ -14,6 +14,7 @@ use v2x_msgs::std_msgs::Header;
 
 use crate::convert::{routes_from_map, states_from_msg, Observed};
 use crate::error::{InputError, InputResult};
+use crate::io::{Level, Outputs};
 
 /// Frames kept for look-up by step.
 pub const FRAMES_KEPT: usize = 64;
@@ -272,6 +273,47 @@ impl World {
     pub fn latest(&self) -> Option<Arc<Frame>> {
         self.frames.back().cloned()
     }
+
+    /// Takes the map, logging into `out`; the frames of states that waited for it.
+    pub fn take_map(&mut self, map: &msg::IntersectionMap, out: &mut Outputs) -> Vec<Arc<Frame>> {
+        match self.set_map(map) {
+            Ok(None) => Vec::new(),
+            Ok(Some(replayed)) => {
+                out.note(Level::Info, format!("map with {} routes", map.routes.len()));
+                replayed
+                    .into_iter()
+                    .filter_map(|r| {
+                        r.map_err(|e| note_input_error(out, "early states", &e))
+                            .ok()
+                    })
+                    .collect()
+            }
+            Err(e) => {
+                out.warn(format!("map ignored: {e}"));
+                Vec::new()
+            }
+        }
+    }
+
+    /// Takes states, logging into `out` why not if they are not; the new frame.
+    pub fn take_states(
+        &mut self,
+        states: &msg::VehicleStateArray,
+        out: &mut Outputs,
+    ) -> Option<Arc<Frame>> {
+        self.ingest(states)
+            .map_err(|e| note_input_error(out, &format!("states of step {}", states.step), &e))
+            .ok()
+    }
+}
+
+/// Logs why a states message was not taken, at a level that fits the reason.
+pub fn note_input_error(out: &mut Outputs, what: &str, e: &InputError) {
+    let level = match e {
+        InputError::NoMap | InputError::NoVehicles { .. } => Level::Info,
+        _ => Level::Warn,
+    };
+    out.note(level, format!("{what} ignored: {e}"));
 }
 
 #[cfg(test)]

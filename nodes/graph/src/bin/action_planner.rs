@@ -5,7 +5,7 @@ use std::process::ExitCode;
 use clap::Parser;
 use v2x_graph::options::timeout;
 use v2x_graph::planner::{ActionPlanner, PlannerNodeOptions};
-use v2x_graph::run::{run_node, Input, NodeArgs, Output};
+use v2x_graph::run::{run_node, NodeArgs};
 use v2x_graph::DecisionArgs;
 
 /// Answers every /v2x/vehicle_states message with one /v2x/acceleration_commands
@@ -35,21 +35,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
         order_timeout: timeout("order-timeout", cli.order_timeout)?,
         command_validity: timeout("command-validity", cli.command_validity)?,
     };
-    run_node(
-        &cli.node,
-        "/",
-        "action_planner",
-        &[
-            Input::Map,
-            Input::States,
-            Input::Groups,
-            Input::LocalOrders,
-            Input::PassOrder,
-        ],
-        &[Output::Commands],
-        ActionPlanner::new(opts),
-    )
-    .await?;
+    run_node(&cli.node, "/", ActionPlanner::new(opts)).await?;
     Ok(())
 }
 

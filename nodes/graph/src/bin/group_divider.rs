@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use v2x_graph::divider::{DividerOptions, GroupDivider};
-use v2x_graph::run::{run_node, Input, NodeArgs, Output};
+use v2x_graph::run::{run_node, NodeArgs};
 
 /// Divides the active vehicles into groups (motif adjacency matrix + spectral
 /// clustering) and publishes the division in force on /v2x/groups for every
@@ -38,15 +38,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
         ..DividerOptions::default()
     };
     opts.grouping.cluster.max_groups = cli.max_groups;
-    run_node(
-        &cli.node,
-        "/",
-        "group_divider",
-        &[Input::Map, Input::States],
-        &[Output::Groups],
-        GroupDivider::new(opts),
-    )
-    .await?;
+    run_node(&cli.node, "/", GroupDivider::new(opts)).await?;
     Ok(())
 }
 

@@ -6,7 +6,7 @@ use clap::Parser;
 use v2x_core::schedule::SearchOptions;
 use v2x_graph::options::timeout;
 use v2x_graph::rsu::{Rsu, RsuOptions};
-use v2x_graph::run::{run_node, Input, NodeArgs, Output};
+use v2x_graph::run::{run_node, NodeArgs};
 use v2x_graph::{make_reasoner, DecisionArgs, ReasonerArgs};
 
 /// The roadside unit: the global pass order from the groups' orders (I&IGN), or the
@@ -47,15 +47,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             max_nodes: cli.max_nodes,
         },
     };
-    run_node(
-        &cli.node,
-        "/",
-        "rsu_negotiator",
-        &[Input::Map, Input::States, Input::Groups, Input::LocalOrders],
-        &[Output::PassOrder, Output::Records, Output::Exchanges],
-        Rsu::new(opts, reasoner),
-    )
-    .await?;
+    run_node(&cli.node, "/", Rsu::new(opts, reasoner)).await?;
     Ok(())
 }
 

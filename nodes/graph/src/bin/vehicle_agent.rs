@@ -5,7 +5,7 @@ use std::process::ExitCode;
 use clap::Parser;
 use v2x_graph::agent::{AgentOptions, VehicleAgent};
 use v2x_graph::options::timeout;
-use v2x_graph::run::{run_node, Input, NodeArgs, Output};
+use v2x_graph::run::{run_node, NodeArgs};
 use v2x_graph::{make_reasoner, DecisionArgs, ReasonerArgs};
 
 /// One vehicle's agent: its viewpoint in its group's negotiation, the group's
@@ -48,20 +48,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
     };
     let agent = VehicleAgent::new(cli.vehicle_id.clone(), opts, reasoner);
     let namespace = format!("/{}", cli.vehicle_id);
-    run_node(
-        &cli.node,
-        &namespace,
-        "vehicle_agent",
-        &[Input::Map, Input::States, Input::Groups, Input::Viewpoints],
-        &[
-            Output::Viewpoints,
-            Output::LocalOrders,
-            Output::Records,
-            Output::Exchanges,
-        ],
-        agent,
-    )
-    .await?;
+    run_node(&cli.node, &namespace, agent).await?;
     Ok(())
 }
 

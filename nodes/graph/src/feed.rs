@@ -11,7 +11,7 @@ use std::sync::Arc;
 use v2x_msgs::msg::{GroupAssignment, IntersectionMap, VehicleStateArray};
 
 use crate::convert::{division_from_msg, Division};
-use crate::outputs::{take_map, take_states, Level, Outputs};
+use crate::io::{Event, Level, Outputs};
 use crate::world::{Frame, World};
 
 /// Messages kept for divisions not seen yet.
@@ -19,17 +19,6 @@ const EARLY_KEPT: usize = 256;
 
 /// A new division and the frame of its step.
 pub type Started = (Division, Arc<Frame>);
-
-/// The messages a [`DivisionFeed`] follows.
-#[derive(Debug, Clone, Copy)]
-pub enum FeedInput<'a> {
-    /// `/v2x/map`.
-    Map(&'a IntersectionMap),
-    /// `/v2x/vehicle_states`.
-    States(&'a VehicleStateArray),
-    /// `/v2x/groups`.
-    Groups(&'a GroupAssignment),
-}
 
 /// The world, the divisions seen so far, and messages of type `T` that came before
 /// their division.
@@ -60,18 +49,20 @@ impl<T> DivisionFeed<T> {
         self.current.as_ref()
     }
 
-    /// Takes one message; returns the division it starts, if any.
-    pub fn take(&mut self, input: FeedInput<'_>, out: &mut Outputs) -> Option<Started> {
-        match input {
-            FeedInput::Map(m) => self.on_map(m, out),
-            FeedInput::States(m) => self.on_states(m, out),
-            FeedInput::Groups(m) => self.on_groups(m, out),
+    /// Takes the map, states or a division (other events are not its business); returns
+    /// the division it starts, if any.
+    pub fn take(&mut self, event: &Event, out: &mut Outputs) -> Option<Started> {
+        match event {
+            Event::Map(m) => self.on_map(m, out),
+            Event::States(m) => self.on_states(m, out),
+            Event::Groups(m) => self.on_groups(m, out),
+            Event::Viewpoint(_) | Event::LocalOrder(_) | Event::PassOrder(_) => None,
         }
     }
 
     /// Takes the map; a division waiting for its frame may start.
     fn on_map(&mut self, m: &IntersectionMap, out: &mut Outputs) -> Option<Started> {
-        if take_map(&mut self.world, m, out).is_empty() {
+        if self.world.take_map(m, out).is_empty() {
             return None;
         }
         self.resolve(out)
@@ -79,7 +70,7 @@ impl<T> DivisionFeed<T> {
 
     /// Takes states; a division waiting for their frame may start.
     fn on_states(&mut self, m: &VehicleStateArray, out: &mut Outputs) -> Option<Started> {
-        take_states(&mut self.world, m, out)?;
+        self.world.take_states(m, out)?;
         self.resolve(out)
     }
 
