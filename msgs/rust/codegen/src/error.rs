@@ -24,8 +24,11 @@ pub enum CodegenError {
     /// A field names a type that no loaded package defines.
     #[error("{user}: field '{field}' has unknown type {missing}")]
     UnknownType {
+        /// The type whose field it is.
         user: String,
+        /// The field.
         field: String,
+        /// The type named.
         missing: String,
     },
     /// A type contains itself, directly or through other types.
@@ -37,7 +40,9 @@ pub enum CodegenError {
     /// A directory or file could not be read.
     #[error("cannot read {path}: {source}")]
     Io {
+        /// What was read.
         path: PathBuf,
+        /// Why it failed.
         source: std::io::Error,
     },
 }

@@ -15,6 +15,7 @@
 //! assert_eq!(reg.get("demo/Pose2").unwrap().fields.len(), 2);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
+#![deny(missing_docs)]
 
 mod error;
 mod parse;

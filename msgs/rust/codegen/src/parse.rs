@@ -7,18 +7,31 @@ use crate::error::ParseError;
 /// A primitive (non-string) ROS type.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Primitive {
+    /// `bool`.
     Bool,
+    /// `byte`.
     Byte,
+    /// `char`.
     Char,
+    /// `float32`.
     Float32,
+    /// `float64`.
     Float64,
+    /// `int8`.
     Int8,
+    /// `uint8`.
     UInt8,
+    /// `int16`.
     Int16,
+    /// `uint16`.
     UInt16,
+    /// `int32`.
     Int32,
+    /// `uint32`.
     UInt32,
+    /// `int64`.
     Int64,
+    /// `uint64`.
     UInt64,
 }
 
@@ -85,16 +98,20 @@ impl Primitive {
 /// The element type of a field, without its array part.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum BaseType {
+    /// A number, `bool`, `byte` or `char`.
     Primitive(Primitive),
     /// `string` or `string<=N` (the bound is kept for documentation only: it does not
     /// change the wire format).
     String {
+        /// `N` of `string<=N`.
         bound: Option<usize>,
     },
     /// Another message; `package` is filled in from the context when the `.msg` names the
     /// type without one.
     Named {
+        /// The package, e.g. `std_msgs`.
         package: String,
+        /// The type, e.g. `Header`.
         name: String,
     },
 }
@@ -125,10 +142,15 @@ pub enum ArrayKind {
 /// A literal value from a constant or a default.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Literal {
+    /// `true`/`false` (also `1`/`0` for bool fields).
     Bool(bool),
+    /// An integer, wide enough for every ROS integer type.
     Int(i128),
+    /// A floating-point number.
     Float(f64),
+    /// A string, unquoted.
     Str(String),
+    /// `[a, b, ...]`, an array's default.
     List(Vec<Literal>),
 }
 
