@@ -218,7 +218,12 @@ impl GraphConfig {
                 }
             }
             out.push(self.node("rsu_negotiator", "rsu_negotiator", Some(mode), &reasoner));
-            out.push(self.node("action_planner", "action_planner", Some(mode), &[]));
+            // Real time: the planner never waits for a negotiation (anytime orders).
+            let anytime = match self.sync {
+                SyncMode::Lockstep => Vec::new(),
+                SyncMode::Realtime => strings(["--anytime"]),
+            };
+            out.push(self.node("action_planner", "action_planner", Some(mode), &anytime));
         }
         // Every node subscribes to the states: the bridge starts once all of them have
         // matched, so a node that never came up fails the episode at once.
@@ -332,7 +337,7 @@ mod tests {
     }
 
     #[test]
-    fn real_time_is_the_bridges_business_only() {
+    fn real_time_changes_the_bridge_and_the_planner_only() {
         let episode = EpisodeSpec {
             method: Method::Mode(Mode::Iign),
             vehicles: 2,
@@ -346,7 +351,12 @@ mod tests {
         }
         .processes(&episode, 0, None);
         let (bridge, rest) = realtime.split_last().unwrap();
-        assert_eq!(&lockstep[..lockstep.len() - 1], rest);
+        for (lock, real) in lockstep.iter().zip(rest) {
+            // Only the planner changes below the bridge: it stops waiting for orders.
+            let anytime = real.name == "action_planner";
+            assert_eq!(real.args.contains(&"--anytime".to_owned()), anytime);
+            assert_eq!(lock.args.len() + usize::from(anytime), real.args.len());
+        }
         let tail = &bridge.args[bridge.args.len() - 4..];
         assert_eq!(tail, ["--sync", "realtime", "--realtime-factor", "0.5"]);
         let lockstep_bridge = lockstep.last().unwrap();

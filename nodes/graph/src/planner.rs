@@ -9,6 +9,14 @@
 //! `order_timeout`, the previous orders are kept (vehicles they do not cover follow
 //! them first come, first served) and that is logged.
 //!
+//! Anytime (real time, [`PlannerNodeOptions::anytime`]): the planner never waits. A step
+//! whose orders are not complete is planned at once from the order last planned from
+//! (its vehicles that still drive) and first come, first served for the others, the
+//! fallback above. A negotiated order that completes later replaces it only if the switch
+//! is feasible ([`switch_violations`]: no vehicle that can no longer stop loses its
+//! precedence, no leader overtaken); otherwise it is refused, logged once per division,
+//! and the step is planned as if it had not come.
+//!
 //! Every driving vehicle of step k gets exactly one command, and no other vehicle.
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -17,6 +25,7 @@ use std::time::{Duration, Instant};
 
 use async_trait::async_trait;
 use v2x_core::modes::{plan_ign, plan_iign, plan_ivd, DecisionOptions, IvdBelief, Mode};
+use v2x_core::order_switch::switch_violations;
 use v2x_core::planner::VehiclePlan;
 use v2x_core::schedule::fcfs;
 use v2x_core::CoreResult;
@@ -42,6 +51,10 @@ pub struct PlannerNodeOptions {
     pub order_timeout: Duration,
     /// How long after the states' stamp a command may still be applied (simulation time).
     pub command_validity: Duration,
+    /// Never wait for orders: plan every step at once from the best order at hand, and
+    /// take a newer order only where the switch is feasible (real time). Off: wait up to
+    /// `order_timeout` (lock-step, reproducible).
+    pub anytime: bool,
 }
 
 impl Default for PlannerNodeOptions {
@@ -51,6 +64,7 @@ impl Default for PlannerNodeOptions {
             decision: DecisionOptions::default(),
             order_timeout: Duration::from_secs(10),
             command_validity: Duration::from_millis(200),
+            anytime: false,
         }
     }
 }
@@ -71,6 +85,16 @@ impl InForce {
             Self::Global(ids) => ids.clone(),
             Self::Groups(groups) => groups.concat(),
             Self::Beliefs(_) => Vec::new(),
+        }
+    }
+
+    /// The sequences whose precedences a switch to these orders changes: the global
+    /// order, or each group's (groups are planned apart); none for beliefs.
+    fn sequences(&self) -> &[Vec<String>] {
+        match self {
+            Self::Global(ids) => std::slice::from_ref(ids),
+            Self::Groups(groups) => groups,
+            Self::Beliefs(_) => &[],
         }
     }
 }
@@ -96,8 +120,12 @@ pub struct ActionPlanner {
     /// are answered at once from the previous orders (until the orders come), so a
     /// missing node costs one timeout per division, not one per step.
     given_up: BTreeSet<u32>,
+    /// Anytime: divisions whose orders came too late to be switched to (warned once).
+    switch_refused: BTreeSet<u32>,
     pending: Option<Pending>,
     previous: Option<InForce>,
+    /// The order the last step was planned from, as one sequence (anytime switches).
+    applied: Vec<String>,
     last_answered: Option<u32>,
 }
 
@@ -112,8 +140,10 @@ impl ActionPlanner {
             locals: BTreeMap::new(),
             refused: BTreeSet::new(),
             given_up: BTreeSet::new(),
+            switch_refused: BTreeSet::new(),
             pending: None,
             previous: None,
+            applied: Vec::new(),
             last_answered: None,
         }
     }
@@ -220,6 +250,7 @@ impl ActionPlanner {
         self.locals.retain(|d, _| *d >= oldest);
         self.refused.retain(|d| *d >= oldest);
         self.given_up.retain(|d| *d >= oldest);
+        self.switch_refused.retain(|d| *d >= oldest);
     }
 
     fn try_answer(&mut self, now: Instant, timed: bool, out: &mut Outputs) {
@@ -234,11 +265,18 @@ impl ActionPlanner {
         let in_force = division
             .as_ref()
             .and_then(|d| self.orders_for(d, &frame, out));
+        let in_force = match (&division, in_force) {
+            (Some(d), Some(in_force)) if self.opts.anytime => {
+                self.switchable(d, in_force, &frame, out)
+            }
+            (_, in_force) => in_force,
+        };
         let plans = match (&division, in_force) {
             (Some(d), Some(in_force)) => {
                 let members = driving_members(d, &frame);
                 match self.plan(&in_force, &frame, &members) {
                     Ok(plans) => {
+                        self.applied = in_force.flatten();
                         self.previous = Some(in_force);
                         plans
                     }
@@ -261,6 +299,16 @@ impl ActionPlanner {
                 );
                 self.fallback(&frame, Some(d), out)
             }
+            _ if self.opts.anytime => {
+                out.note(
+                    Level::Debug,
+                    format!(
+                        "step {}: orders not complete; planned from the order at hand",
+                        frame.step
+                    ),
+                );
+                self.fallback(&frame, division.as_ref(), out)
+            }
             _ if timed && now.duration_since(since) >= self.opts.order_timeout => {
                 let what = match &division {
                     None => format!("no division for step {}", frame.step),
@@ -281,6 +329,34 @@ impl ActionPlanner {
         let commands = self.commands(&frame, &plans, out);
         out.commands.push(commands);
         self.last_answered = Some(frame.step);
+    }
+
+    /// `in_force` if switching to it from the order last planned from is feasible, else
+    /// `None` (refused, warned once for `d`).
+    fn switchable(
+        &mut self,
+        d: &Division,
+        in_force: InForce,
+        frame: &Frame,
+        out: &mut Outputs,
+    ) -> Option<InForce> {
+        let brake = self.opts.decision.planner.limits.brake;
+        let violation = in_force.sequences().iter().find_map(|seq| {
+            switch_violations(&self.applied, seq, &frame.situation, brake)
+                .into_iter()
+                .next()
+        });
+        let Some(v) = violation else {
+            return Some(in_force);
+        };
+        if self.switch_refused.insert(d.division_id) {
+            out.warn(format!(
+                "step {}: the orders of division {} came too late to switch to ({v}); \
+                 planning from the order at hand",
+                frame.step, d.division_id
+            ));
+        }
+        None
     }
 
     /// The orders of `d`, once complete; vehicles that no longer drive are left out.
@@ -381,7 +457,7 @@ impl ActionPlanner {
     /// The previous orders (as one sequence) for the vehicles they cover, then the others
     /// first come, first served; braking if even that cannot be planned.
     fn fallback(
-        &self,
+        &mut self,
         frame: &Frame,
         division: Option<&Division>,
         out: &mut Outputs,
@@ -401,7 +477,7 @@ impl ActionPlanner {
                 order.push(id);
             }
         }
-        plan_iign(
+        let plans = plan_iign(
             &frame.lead(&active),
             &order,
             &frame.situation,
@@ -413,7 +489,9 @@ impl ActionPlanner {
                 frame.step
             ));
             Vec::new()
-        })
+        });
+        self.applied = order;
+        plans
     }
 
     /// One command per driving vehicle, from its plan; braking where there is none.
@@ -491,4 +569,101 @@ fn driving_members(d: &Division, frame: &Frame) -> Vec<String> {
         .into_iter()
         .filter(|id| frame.is_driving(id))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use v2x_core::map::{Entry, Intersection, Turn};
+    use v2x_msgs::builtin_interfaces::Time;
+
+    use super::*;
+    use crate::convert::{groups_msg, order_msg};
+    use crate::testing::{map_msg, states_msg, Car};
+
+    /// s arc length of the box entry of the route from `entry` going straight.
+    fn box_entry(entry: u8) -> f64 {
+        Intersection::default()
+            .route(Entry::new(entry).unwrap(), Turn::Straight)
+            .box_entry
+            .unwrap()
+    }
+
+    /// An anytime planner that has planned step 0 of `cars` (one group, division 1)
+    /// without any order, then is handed the global order `late` for division 1 and
+    /// the states of step 1.
+    fn planner_with_late_order(cars: &[Car], late: &[&str]) -> (ActionPlanner, Outputs) {
+        let now = Instant::now();
+        let mut p = ActionPlanner::new(PlannerNodeOptions {
+            anytime: true,
+            ..PlannerNodeOptions::default()
+        });
+        let ids: Vec<String> = cars.iter().map(|c| c.id.clone()).collect();
+        p.on_map(&map_msg(), now);
+        for step in 0..2 {
+            let states = states_msg(step, cars);
+            p.on_groups(
+                &groups_msg(&states.header, step, 1, &[ids.clone()], None),
+                now,
+            );
+            let out = p.on_states(&states, now);
+            assert_eq!(out.commands.len(), 1, "step {step} answered at once");
+            if step == 0 {
+                assert_eq!(p.applied, ["a", "b"], "first come, first served");
+                let entries: Vec<(String, u32)> =
+                    late.iter().map(|id| ((*id).to_owned(), 0)).collect();
+                let order = order_msg(Time::default(), 1, OrderSource::InterGroup, &entries, "");
+                p.on_pass_order(&order, now);
+            } else {
+                return (p, out);
+            }
+        }
+        unreachable!("two steps")
+    }
+
+    #[test]
+    fn anytime_refuses_a_late_order_that_a_committed_vehicle_would_yield_in() {
+        // a is 1 m before the box at 8.5 m/s: it cannot stop (12 m at 3 m/s^2).
+        let cars = [
+            Car::new("a", 0, "straight", box_entry(0) - 1.0),
+            Car::new("b", 1, "straight", box_entry(1) - 40.0),
+        ];
+        let (p, out) = planner_with_late_order(&cars, &["b", "a"]);
+        assert_eq!(p.applied, ["a", "b"], "the order at hand is kept");
+        let warnings = out.warnings().join("\n");
+        assert!(warnings.contains("too late to switch"), "{warnings}");
+        assert!(warnings.contains("a can no longer stop"), "{warnings}");
+    }
+
+    #[test]
+    fn anytime_switches_to_a_late_order_that_is_still_feasible() {
+        let cars = [
+            Car::new("a", 0, "straight", box_entry(0) - 40.0),
+            Car::new("b", 1, "straight", box_entry(1) - 45.0),
+        ];
+        let (p, out) = planner_with_late_order(&cars, &["b", "a"]);
+        assert_eq!(p.applied, ["b", "a"]);
+        assert!(out.warnings().is_empty(), "{:?}", out.warnings());
+    }
+
+    #[test]
+    fn lock_step_waits_for_the_orders() {
+        let now = Instant::now();
+        let mut p = ActionPlanner::new(PlannerNodeOptions::default());
+        let cars = [Car::new("a", 0, "straight", 20.0)];
+        p.on_map(&map_msg(), now);
+        let states = states_msg(0, &cars);
+        p.on_groups(
+            &groups_msg(&states.header, 0, 1, &[vec!["a".into()]], None),
+            now,
+        );
+        assert!(p.on_states(&states, now).commands.is_empty());
+        let order = order_msg(
+            Time::default(),
+            1,
+            OrderSource::InterGroup,
+            &[("a".into(), 0)],
+            "",
+        );
+        assert_eq!(p.on_pass_order(&order, now).commands.len(), 1);
+    }
 }

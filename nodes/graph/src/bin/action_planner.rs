@@ -22,6 +22,10 @@ struct Cli {
     /// be applied (AccelerationCommandArray.valid_until).
     #[arg(long, default_value_t = PlannerNodeOptions::default().command_validity.as_secs_f64())]
     command_validity: f64,
+    /// Never wait for orders (real time): plan every step at once from the best order at
+    /// hand; a newer order replaces it only where the switch is feasible.
+    #[arg(long)]
+    anytime: bool,
     #[command(flatten)]
     decision: DecisionArgs,
     #[command(flatten)]
@@ -34,6 +38,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
         decision: cli.decision.decision_options()?,
         order_timeout: timeout("order-timeout", cli.order_timeout)?,
         command_validity: timeout("command-validity", cli.command_validity)?,
+        anytime: cli.anytime,
     };
     run_node(&cli.node, "/", ActionPlanner::new(opts)).await?;
     Ok(())
