@@ -602,7 +602,7 @@ mod tests {
         for step in 0..2 {
             let states = states_msg(step, cars);
             p.on_groups(
-                &groups_msg(&states.header, step, 1, &[ids.clone()], None),
+                &groups_msg(&states.header, step, 1, std::slice::from_ref(&ids), None),
                 now,
             );
             let out = p.on_states(&states, now);
