@@ -184,16 +184,6 @@ class Graph:
             self._spawn(p.name, p.argv, p.env)
         self.timings["nodes_spawned_s"] = time.monotonic() - self._t0
 
-    def restart_nodes(self) -> dict[str, int | None]:
-        """Stops the Rust nodes, forgets them and starts them again; returns the old ones'
-        exit statuses. For a start-up whose discovery failed (a RustDDS participant that
-        never finds the others: ros2-client issue #39)."""
-        nodes = [c for c in self.children if c is not self.bridge and c is not self.recorder]
-        _terminate(nodes, signal.SIGTERM, GRACE_S)
-        self.children = [c for c in self.children if c not in nodes]
-        self.start_nodes()
-        return {c.name: c.proc.returncode for c in nodes}
-
     def start_recorder(self) -> None:
         """Starts the recorder (if recording) into ``spec.bag``."""
         bag = self.spec.bag

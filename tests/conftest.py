@@ -18,6 +18,11 @@ def _require_env():
 
 
 _require_env()
+# Every rclpy process of the tests (the bridge, observers, clients) must announce itself
+# every 250 ms, or one that was up first is learned by the others only after 3 s.
+_profile = os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE", "")
+if not os.path.isfile(_profile):
+    pytest.exit(f"FASTRTPS_DEFAULT_PROFILES_FILE={_profile!r} is not a file (env.sh sets it)", returncode=2)
 
 
 @pytest.fixture(scope="session")

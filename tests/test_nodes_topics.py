@@ -145,16 +145,11 @@ def graph(domain_id, bin_dir, tmp_path_factory):
 def client(graph, domain_id):
     c = Client(domain_id)
     # As the bridge does (--expect-subscribers): every node subscribed to the states
-    # before step 0. A RustDDS participant very rarely never discovers the others
-    # (ros2-client issue #39); then the nodes are started once more, and said so.
+    # before step 0. With the discovery fixes (nodes/vendor/rustdds/V2X_PATCH.md) this
+    # takes well under a second; no restart.
     nodes = len(graph.node_commands())
-    subscribed = lambda: c.pub_states.get_subscription_count() >= nodes
-    try:
-        c.wait_for("every node's states subscription", subscribed, timeout=20)
-    except AssertionError:
-        old = graph.restart_nodes()
-        print(f"discovery failed ({c.pub_states.get_subscription_count()} of {nodes}); restarted the nodes: {old}")
-        c.wait_for(f"every node's states subscription after a restart (logs: {graph.log_dir})", subscribed, timeout=20)
+    c.wait_for(f"every node's states subscription (logs: {graph.log_dir})",
+               lambda: c.pub_states.get_subscription_count() >= nodes, timeout=10)
     yield c
     c.close()
 

@@ -55,6 +55,7 @@ class BridgeOptions:
     max_steps: int | None = None
     wait_for_planner: float = 15.0  # [s wall] discovery of the planner before step 0
     expect_subscribers: int = 1  # states subscriptions (nodes) to wait for before step 0
+    settle: float = 0.5  # [s wall] discovery unchanged this long before step 0
     linger: float = 0.5  # [s wall] keep serving after the end so late messages arrive
     gif: str | None = None
 
@@ -68,8 +69,8 @@ class BridgeOptions:
             raise SimError("max_timeouts must be >= 1")
         if self.max_steps is not None and self.max_steps < 0:
             raise SimError("max_steps must be >= 0")
-        if self.wait_for_planner < 0 or self.linger < 0:
-            raise SimError("wait_for_planner and linger must be >= 0")
+        if self.wait_for_planner < 0 or self.linger < 0 or self.settle < 0:
+            raise SimError("wait_for_planner, settle and linger must be >= 0")
         if self.expect_subscribers < 1:
             raise SimError("expect_subscribers must be >= 1")
 
@@ -112,6 +113,7 @@ class Bridge:
         self.messages_in = 0
         self.states_wall: dict[int, float] = {}  # step -> wall time its states went out
         self.latency_wall: list[float] = []  # states out -> first command array in [s wall]
+        self.discovery: dict = {}  # what the bridge saw of the graph before step 0
 
         self._rclpy = rclpy
         self.context = rclpy.Context()
@@ -164,19 +166,50 @@ class Bridge:
                 return
             self.executor.spin_once(timeout_sec=min(left, 0.05))
 
-    def _wait_for_planner(self) -> bool:
-        """Waits for ``expect_subscribers`` states subscribers (every node of the graph) and
-        a command publisher (cav mode only)."""
+    def _other_nodes(self) -> list[tuple[str, str]]:
+        me = (self.node.get_name(), self.node.get_namespace())
+        return sorted(n for n in self.node.get_node_names_and_namespaces() if n != me)
+
+    def _graph_view(self) -> tuple:
+        """What the bridge sees of the graph: its endpoints' matches and the node names."""
+        return (self.pub_states.get_subscription_count(), self.pub_map.get_subscription_count(),
+                self.pub_clock.get_subscription_count(), self.pub_status.get_subscription_count(),
+                self.sub_cmd.get_publisher_count(), tuple(self._other_nodes()))
+
+    def _wait_for_graph(self) -> bool:
+        """Waits until discovery has settled before step 0: in cav mode every node of the
+        graph (``expect_subscribers``) subscribed to the states and named in the ROS graph
+        (its ``ros_discovery_info`` arrived) and the planner's commands matched; then, in
+        both modes, the bridge's view of the graph unchanged for ``settle`` seconds. A
+        participant that was up first (an rclpy monitor, a recorder) learns of the bridge at
+        once but the bridge of it only at its next announcement (250 ms with
+        fastdds_profile.xml); the settle time lets its match land, so that it sees step 0."""
+        t0 = time.monotonic()
+        deadline = t0 + self.opts.wait_for_planner
+        n = self.opts.expect_subscribers
         if self.cfg.mode == "idm":
-            return True
-        deadline = time.monotonic() + self.opts.wait_for_planner
-        ready = lambda: (self.pub_states.get_subscription_count() >= self.opts.expect_subscribers
-                         and self.node.count_publishers(topics.ACCELERATION_COMMANDS) > 0)
+            ready = lambda: True
+        else:
+            ready = lambda: (self.pub_states.get_subscription_count() >= n
+                             and self.sub_cmd.get_publisher_count() > 0
+                             and len(self._other_nodes()) >= n)
         self._spin_until(deadline, ready)
-        if not ready():
-            return False
-        self._spin_until(time.monotonic() + 0.2)  # let the reverse match settle
-        return True
+        ok = ready()
+        if ok:
+            view, since = self._graph_view(), time.monotonic()
+            while self.stop_reason is None and time.monotonic() - since < self.opts.settle:
+                self._spin_until(min(since + self.opts.settle, time.monotonic() + 0.05))
+                now = self._graph_view()
+                if now != view:
+                    view, since = now, time.monotonic()
+        self.discovery = {
+            "ready": ok,
+            "wait_s": round(time.monotonic() - t0, 4),  # ready and settled
+            "states_subscriptions": self.pub_states.get_subscription_count(),
+            "command_publishers": self.sub_cmd.get_publisher_count(),
+            "nodes": ["/".join(p for p in (ns.strip("/"), name) if p) for name, ns in self._other_nodes()],
+        }
+        return ok
 
     def _publish_step(self, reason: str | None) -> None:
         env, c = self.env, self.convert
@@ -236,13 +269,13 @@ class Bridge:
         """Runs the episode and returns its summary."""
         wall0 = time.monotonic()
         self.pub_map.publish(self.convert.map_msg(self.env.route_polylines(), 0.0))
-        if not self._wait_for_planner() and self.stop_reason is None:
+        if not self._wait_for_graph() and self.stop_reason is None:
             self.request_stop("no_planner")
             self.logger.error(
                 f"after {self.opts.wait_for_planner} s: {self.pub_states.get_subscription_count()} of "
                 f"{self.opts.expect_subscribers} subscriptions to {topics.VEHICLE_STATES}, "
-                f"{self.node.count_publishers(topics.ACCELERATION_COMMANDS)} publisher(s) of "
-                f"{topics.ACCELERATION_COMMANDS}; not starting")
+                f"{self.sub_cmd.get_publisher_count()} publisher(s) of "
+                f"{topics.ACCELERATION_COMMANDS}, {len(self._other_nodes())} named nodes; not starting")
         period = self.cfg.dt / self.opts.realtime_factor
         loop0 = next_tick = time.monotonic()
         while True:
@@ -272,6 +305,7 @@ class Bridge:
         out["bridge"] = {
             "options": asdict(self.opts),
             "wall_s": wall_s,  # the whole run, discovery and linger included
+            "discovery": self.discovery,
             "loop_wall_s": loop_s,  # from the first step's states to the last
             "timeouts": self.timeouts,
             "defaulted_commands": self.buffer.defaulted,
@@ -332,6 +366,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="wall seconds to wait for the planner to appear (cav mode)")
     p.add_argument("--expect-subscribers", type=int, default=1,
                    help="wait for this many subscriptions to the states (the graph's nodes) before step 0")
+    p.add_argument("--settle", type=float, default=0.5,
+                   help="wall seconds the graph must stay unchanged before step 0 (discovery settled)")
     p.add_argument("--linger", type=float, default=0.5, help="wall seconds to keep serving at the end")
     p.add_argument("--out", default=None, help="write the episode summary JSON here")
     p.add_argument("--gif", default=None, help="render the episode to this animated GIF")
@@ -349,6 +385,10 @@ def _write_json(path: str, data: dict) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=args.log_level.upper(), format="[v2x-bridge] %(levelname)s %(message)s")
+    if not os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE"):
+        log.warning("FASTRTPS_DEFAULT_PROFILES_FILE is not set (launch_scripts/env.sh sets it): Fast DDS "
+                    "announces this participant only every 3 s, and participants that start after it "
+                    "learn of it up to 3 s late")
     domain = args.domain_id
     if domain is None and os.environ.get("ROS_DOMAIN_ID"):
         domain = int(os.environ["ROS_DOMAIN_ID"])
@@ -359,7 +399,7 @@ def main(argv: list[str] | None = None) -> int:
                              max_timeouts=args.max_timeouts, on_missing=args.on_missing,
                              brake=args.brake, realtime_factor=args.realtime_factor,
                              max_steps=args.max_steps, wait_for_planner=args.wait_for_planner,
-                             expect_subscribers=args.expect_subscribers,
+                             expect_subscribers=args.expect_subscribers, settle=args.settle,
                              linger=args.linger, gif=args.gif)
         bridge = Bridge(sim_cfg, opts, domain_id=domain)
     except (SimError, ValueError) as e:
