@@ -1,21 +1,23 @@
 """Discovery soak: starts the whole graph (group_divider, the vehicle agents, rsu_negotiator,
 action_planner and the lock-step bridge) again and again beside an rclpy observer that was
-up before it, and counts the start-ups in which anything was missed:
+up before it, and counts the start-ups in which anything was missed.
 
-- when step 0's states reach the observer, it must already see every node's name (no
-  `_NODE_NAME_UNKNOWN_` publisher), every topic with its type and every node's
-  subscription to the states (what `ros2 node list` / `ros2 topic info` would show);
-- the observer, subscribed volatile (no transient-local replay), must get every state
-  step of the episode from step 0 on;
-- the bridge must have started (not `no_planner`) with every node matched;
-- after the graph stops, its nodes and endpoints must leave the observer's graph within
-  `GONE_S` (a participant that shuts down cleanly disposes of them; otherwise they would
-  stay until its lease ends).
+Misses (the exit status): the bridge did not start with every node of the graph named in
+its ROS graph and subscribed to the states (its summary's `bridge.discovery`), or, after
+the graph stopped, its nodes and endpoints were still in the observer's graph after
+`GONE_S` (a participant that shuts down cleanly disposes of them; otherwise they would
+stay, as `_NODE_NAME_UNKNOWN_`, until its lease ends).
+
+Counted apart ("observer missed"): when step 0's states reached the observer, it did not
+yet see every node's name, every topic with its type and every node's subscription to
+the states (what `ros2 node list` / `ros2 topic info` would show), or it did not get
+every state step from step 0 on (it subscribes volatile: no transient-local replay).
 
 Run through launch.sh's environment, inside a private network namespace:
   /work/tools/isolated soak bash -c 'source launch_scripts/env.sh && \
       python launch_scripts/discovery_soak.py --runs 60'
-Prints one line per start-up and a total; exit status 1 if any start-up missed something.
+Prints one line per start-up and the totals; exit status 1 if any start-up missed something
+or the observer missed something.
 tests/test_discovery.py runs the same trial a few times.
 """
 
@@ -105,6 +107,9 @@ class Observer:
         self.lock = threading.Lock()
         self.steps: list[int] = []
         self.at_step0: GraphView | None = None
+        self.want: set[tuple[str, str]] = set()
+        self.t_step0: float | None = None  # [s monotonic] step 0 arrived
+        self.t_complete: float | None = None  # [s monotonic] first state step with nothing missing
         self.node.create_subscription(VehicleStateArray, "/v2x/vehicle_states", self._on_states, qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -117,15 +122,27 @@ class Observer:
             self.executor.spin_once(timeout_sec=0.02)
 
     def _on_states(self, msg) -> None:
-        view = self.view() if msg.step == 0 else None
+        now = time.monotonic()
+        view = self.view() if msg.step == 0 or self.t_complete is None else None
         with self.lock:
             self.steps.append(msg.step)
-            if view is not None and self.at_step0 is None:
-                self.at_step0 = view
+            if msg.step == 0 and self.at_step0 is None:
+                self.at_step0, self.t_step0 = view, now
+            if view is not None and self.t_complete is None and not view.problems(self.want):
+                self.t_complete = now
 
-    def reset(self) -> None:
+    def reset(self, want: set[tuple[str, str]]) -> None:
         with self.lock:
-            self.steps, self.at_step0 = [], None
+            self.steps, self.at_step0, self.want = [], None, want
+            self.t_step0 = self.t_complete = None
+
+    def lag_s(self) -> float | None:
+        """Seconds from step 0 to the first state step at which the observer saw the whole
+        graph (0 if it did at step 0); None if it never did during the episode."""
+        with self.lock:
+            if self.t_step0 is None or self.t_complete is None:
+                return None
+            return max(0.0, self.t_complete - self.t_step0)
 
     def view(self) -> GraphView:
         n = self.node
@@ -176,15 +193,27 @@ class Trial:
     at_step0: GraphView | None
     discovery: dict  # the bridge's summary["bridge"]["discovery"]
     gone_s: float | None
+    lag_s: float | None  # step 0 -> the observer saw the whole graph (Observer.lag_s)
     wall_s: float
-    problems: list[str] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)  # the bridge's start, the stop
+    observer_misses: list[str] = field(default_factory=list)  # the observer's view at step 0
+
+    def missed(self) -> bool:
+        return bool(self.problems or self.observer_misses)
 
     def line(self) -> str:
         gone = "stale" if self.gone_s is None else f"{self.gone_s:.2f}"
+        lag = "never" if self.lag_s is None else f"{self.lag_s:.2f}"
         head = (f"rc {self.rc}, bridge waited {self.discovery.get('wait_s', float('nan')):.2f} s, "
-                f"steps {len(set(self.steps_seen))}/{self.steps_published + 1}, gone after {gone} s, "
+                f"steps {len(set(self.steps_seen))}/{self.steps_published + 1}, whole graph {lag} s after step 0, "
+                f"gone after {gone} s, "
                 f"{self.wall_s:.1f} s")
-        return head + ("" if not self.problems else " | MISS: " + "; ".join(self.problems))
+        out = head
+        if self.problems:
+            out += " | MISS: " + "; ".join(self.problems)
+        if self.observer_misses:
+            out += " | OBSERVER MISSED: " + "; ".join(self.observer_misses)
+        return out
 
 
 def run_trial(observer: Observer, spec: GraphSpec, timeout: float = EPISODE_TIMEOUT_S) -> Trial:
@@ -192,7 +221,7 @@ def run_trial(observer: Observer, spec: GraphSpec, timeout: float = EPISODE_TIME
     episode, stops the graph, and checks what the observer and the bridge saw."""
     assert spec.out is not None
     want = expected_nodes(spec.vehicles)
-    observer.reset()
+    observer.reset(want)
     t0 = time.monotonic()
     with Graph(spec) as graph:
         graph.start()
@@ -207,15 +236,22 @@ def run_trial(observer: Observer, spec: GraphSpec, timeout: float = EPISODE_TIME
         steps, at0 = list(observer.steps), observer.at_step0
     published = summary.get("steps", -1)
     t = Trial(rc=rc, steps_published=published, steps_seen=steps, at_step0=at0,
-              discovery=summary.get("bridge", {}).get("discovery", {}), gone_s=gone, wall_s=wall)
+              discovery=summary.get("bridge", {}).get("discovery", {}), gone_s=gone,
+              lag_s=observer.lag_s(), wall_s=wall)
     if rc != 0:
         t.problems.append(f"bridge exit {rc} ({summary.get('end_reason')}; logs {graph.log_dir})")
+    seen = {tuple(reversed(n.rsplit("/", 1))) if "/" in n else (n, "") for n in t.discovery.get("nodes", [])}
+    unseen = {(name, ns.strip("/")) for name, ns in want if name != "sim_bridge"} - seen
+    if unseen:
+        t.problems.append(f"the bridge started without {sorted(unseen)}")
+    if t.discovery.get("states_subscriptions", 0) < len(want) - 1:
+        t.problems.append(f"the bridge started with {t.discovery.get('states_subscriptions')} subscriptions")
     if at0 is None:
-        t.problems.append("step 0 not received")
+        t.observer_misses.append("step 0 not received")
     else:
-        t.problems += at0.problems(want)
+        t.observer_misses += at0.problems(want)
     if sorted(set(steps)) != list(range(published + 1)):
-        t.problems.append(f"steps received {sorted(set(steps))[:3]}... of 0..{published}")
+        t.observer_misses.append(f"steps received {sorted(set(steps))[:3]}... of 0..{published}")
     if gone is None:
         t.problems.append(f"after {GONE_S} s the observer still sees {', '.join(left[:4])}"
                           f"{' ...' if len(left) > 4 else ''} ({len(left)})")
@@ -237,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     work = Path(tempfile.mkdtemp(prefix="v2x-discovery-soak-"))
     observer = Observer(args.domain_id)
-    misses = 0
+    misses = observer_misses = 0
     out = open(args.out, "w") if args.out else None
     try:
         time.sleep(1.0)  # the observer is up before the first graph
@@ -247,17 +283,22 @@ def main(argv: list[str] | None = None) -> int:
                              out=work / f"run{i}.json", bridge_args=["--max-steps", str(args.max_steps)])
             t = run_trial(observer, spec)
             misses += bool(t.problems)
+            observer_misses += bool(t.observer_misses)
             print(f"[soak] {i + 1}/{args.runs}: {t.line()}", flush=True)
             if out:
-                out.write(json.dumps({"run": i, "rc": t.rc, "problems": t.problems, "gone_s": t.gone_s,
-                                      "bridge_discovery": t.discovery, "wall_s": t.wall_s}) + "\n")
+                out.write(json.dumps({"run": i, "rc": t.rc, "problems": t.problems,
+                                      "observer_misses": t.observer_misses, "gone_s": t.gone_s,
+                                      "lag_s": t.lag_s, "bridge_discovery": t.discovery,
+                                      "wall_s": t.wall_s}) + "\n")
+                out.flush()
     finally:
         observer.close()
         if out:
             out.close()
-    print(f"[soak] {misses} of {args.runs} start-ups missed something ({args.vehicles} vehicles, "
-          f"logs in {work})")
-    return 1 if misses else 0
+    print(f"[soak] {args.runs} start-ups of {args.vehicles} vehicles: {misses} missed by the bridge or left "
+          f"stale; {observer_misses} in which the observer had not seen the whole graph at step 0 "
+          f"(logs in {work})")
+    return 1 if misses or observer_misses else 0
 
 
 if __name__ == "__main__":
