@@ -32,7 +32,7 @@ def observer(domain_id):
 
 
 @pytest.mark.parametrize("run", range(STARTUPS))
-def test_an_observer_up_first_sees_the_whole_graph_before_step_0(observer, domain_id, bin_dir, tmp_path, run):
+def test_the_bridge_starts_on_the_whole_graph_and_a_stopped_graph_leaves_no_trace(observer, domain_id, bin_dir, tmp_path, run):
     spec = GraphSpec(vehicles=VEHICLES, seed=run, domain_id=domain_id, bin_dir=bin_dir, log_dir=tmp_path / "logs",
                      out=tmp_path / "episode.json", bridge_args=["--max-steps", "10"])
     t = run_trial(observer, spec)
