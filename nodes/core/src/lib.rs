@@ -26,6 +26,7 @@
 pub mod conflict;
 pub mod cumulative;
 pub mod error;
+pub mod footprint;
 pub mod grouping;
 pub mod influence;
 pub mod kinematics;

@@ -9,6 +9,10 @@ use crate::conflict::EDGE_TOLERANCE;
 use crate::error::{CoreError, CoreResult};
 use crate::negotiation::{InterOutcome, IntraOutcome};
 
+/// The collision check of recorded trajectories (it lives in [`crate::footprint`], which
+/// the conflict zones share).
+pub use crate::footprint::footprints_overlap;
+
 /// One sample of a trajectory: time (s) and position (m).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Sample {
@@ -185,46 +189,6 @@ pub fn delay(travel_time: f64, free_flow_time: f64) -> f64 {
     travel_time - free_flow_time
 }
 
-/// Whether two vehicle footprints (rectangles `length` x `width` centred at the
-/// positions, along the headings in rad) overlap: separating-axis test.
-pub fn footprints_overlap(
-    pa: [f64; 2],
-    ha: f64,
-    pb: [f64; 2],
-    hb: f64,
-    length: f64,
-    width: f64,
-) -> bool {
-    let corners = |p: [f64; 2], h: f64| {
-        let (c, s) = (h.cos(), h.sin());
-        [(1.0, 1.0), (1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0)].map(|(u, v): (f64, f64)| {
-            let (dx, dy) = (u * length / 2.0, v * width / 2.0);
-            [p[0] + dx * c - dy * s, p[1] + dx * s + dy * c]
-        })
-    };
-    let (ca, cb) = (corners(pa, ha), corners(pb, hb));
-    for h in [
-        ha,
-        ha + std::f64::consts::FRAC_PI_2,
-        hb,
-        hb + std::f64::consts::FRAC_PI_2,
-    ] {
-        let axis = [h.cos(), h.sin()];
-        let proj = |cs: &[[f64; 2]; 4]| {
-            cs.iter()
-                .map(|p| p[0] * axis[0] + p[1] * axis[1])
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
-                    (lo.min(x), hi.max(x))
-                })
-        };
-        let ((a0, a1), (b0, b1)) = (proj(&ca), proj(&cb));
-        if a1 < b0 || b1 < a0 {
-            return false;
-        }
-    }
-    true
-}
-
 /// Negotiation counts of one decision: rounds per group, inter-group rounds, totals.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct NegotiationStats {
@@ -318,42 +282,10 @@ mod tests {
     }
 
     #[test]
-    fn speed_delay_and_overlap() {
+    fn speed_delay_and_validation() {
         let a = line("a", 0.0, 0.0, 3.0, 4.0, 0.0);
         assert!((a.mean_speed().unwrap() - 5.0).abs() < 1e-5);
         assert_eq!(delay(12.0, 10.0), 2.0);
-        assert!(footprints_overlap(
-            [0.0, 0.0],
-            0.0,
-            [4.0, 0.0],
-            0.0,
-            5.0,
-            2.0
-        ));
-        assert!(!footprints_overlap(
-            [0.0, 0.0],
-            0.0,
-            [5.5, 0.0],
-            0.0,
-            5.0,
-            2.0
-        ));
-        assert!(!footprints_overlap(
-            [0.0, 0.0],
-            0.0,
-            [0.0, 3.6],
-            std::f64::consts::FRAC_PI_2,
-            5.0,
-            2.0
-        ));
-        assert!(footprints_overlap(
-            [0.0, 0.0],
-            0.0,
-            [0.0, 3.4],
-            std::f64::consts::FRAC_PI_2,
-            5.0,
-            2.0
-        ));
         let bad = Trajectory {
             id: "x".into(),
             samples: vec![
