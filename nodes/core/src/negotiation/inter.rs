@@ -5,7 +5,8 @@ use std::collections::{HashMap, HashSet};
 
 use serde::{Deserialize, Serialize};
 
-use super::reasoner::{GlobalEntry, GlobalOrderRequest, GroupOrder, PairDecision, Reasoner};
+use super::decision::{GlobalEntry, GroupOrder, PairDecision};
+use super::reasoner::{GlobalOrderRequest, Reasoner};
 use super::validate::{check_global, find_cycle, Violation};
 use super::NegotiationOptions;
 use crate::conflict::{Precedence, Situation};

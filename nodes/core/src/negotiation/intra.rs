@@ -9,9 +9,10 @@ use std::collections::{HashMap, HashSet};
 
 use serde::{Deserialize, Serialize};
 
+use super::decision::{PairDecision, VehiclePair};
 use super::reasoner::{
-    Consistency, ConsistencyRequest, PairDecision, PairVotes, Reasoner, ReasonerError,
-    ResolveRequest, VehiclePair, ViewpointReply, ViewpointRequest, Vote,
+    Consistency, ConsistencyRequest, PairVotes, Reasoner, ReasonerError, ResolveRequest,
+    ViewpointReply, ViewpointRequest, Vote,
 };
 use super::validate::{check_decisions, check_order, find_cycle, Violation};
 use super::NegotiationOptions;

@@ -1,7 +1,8 @@
 //! Pass-order negotiation (paper Section III-B): intra-group V2V negotiation
 //! ([`intra`]) and inter-group V2I negotiation at the roadside unit ([`inter`]), over
 //! one [`Reasoner`] interface ([`reasoner`]) with a deterministic implementation
-//! ([`rule::RuleReasoner`]) and a rule checker ([`validate`]).
+//! ([`rule::RuleReasoner`]) and a rule checker ([`validate`]); [`decision`] holds the
+//! pairwise decisions and pass orders that the reasoner returns and the checker checks.
 //!
 //! # Rounds
 //! The first negotiation of a group is round 1; each renegotiation after a rule
@@ -26,18 +27,20 @@ use serde::{Deserialize, Serialize};
 
 use crate::kinematics::Limits;
 
+pub mod decision;
 pub mod inter;
 pub mod intra;
 pub mod reasoner;
 pub mod rule;
 pub mod validate;
 
+pub use decision::{GlobalEntry, GroupOrder, PairDecision, VehiclePair};
 pub use inter::{negotiate_global, InterOutcome};
 pub use intra::{conclude, negotiate_group, viewpoint_request, IntraOutcome, PairOutcome};
 pub use reasoner::{
-    parse_reply, Consistency, ConsistencyReply, ConsistencyRequest, GlobalEntry, GlobalOrderReply,
-    GlobalOrderRequest, GroupOrder, PairClass, PairDecision, PairVotes, Reasoner, ReasonerError,
-    ResolveReply, ResolveRequest, VehiclePair, ViewpointReply, ViewpointRequest, Vote,
+    parse_reply, Consistency, ConsistencyReply, ConsistencyRequest, GlobalOrderReply,
+    GlobalOrderRequest, PairClass, PairVotes, Reasoner, ReasonerError, ResolveReply,
+    ResolveRequest, ViewpointReply, ViewpointRequest, Vote,
 };
 pub use rule::RuleReasoner;
 pub use validate::Violation;

@@ -2,48 +2,17 @@
 //! structured requests and replies. Requests and replies are plain data (serde): an
 //! LLM reasoner renders the request as its prompt (`v2x_llm::prompts`, the one
 //! renderer of prompt text) and parses the answer back ([`parse_reply`]); records keep
-//! the structured request as JSON.
+//! the structured request as JSON. The decisions and orders the replies carry are in
+//! [`super::decision`], which the rule checker ([`super::validate`]) reads as well.
 
 use async_trait::async_trait;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::decision::{GlobalEntry, GroupOrder, PairDecision, VehiclePair};
 use super::validate::Violation;
 use crate::conflict::{Precedence, Situation};
-
-/// A pairwise pass-order decision: `first` passes their conflict point(s) before `second`.
-#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-pub struct PairDecision {
-    /// Passes first.
-    pub first: String,
-    /// Passes second.
-    pub second: String,
-}
-
-impl PairDecision {
-    /// `first` before `second`.
-    pub fn new(first: impl Into<String>, second: impl Into<String>) -> Self {
-        Self {
-            first: first.into(),
-            second: second.into(),
-        }
-    }
-
-    /// Whether it decides the pair `{a, b}`.
-    pub fn is_pair(&self, a: &str, b: &str) -> bool {
-        (self.first == a && self.second == b) || (self.first == b && self.second == a)
-    }
-}
-
-/// An unordered conflicting pair.
-#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub struct VehiclePair {
-    /// One vehicle.
-    pub a: String,
-    /// The other.
-    pub b: String,
-}
 
 /// Decision 1: a vehicle's own viewpoint on every conflicting pair of its group.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -167,15 +136,6 @@ pub struct ResolveReply {
     pub reason: String,
 }
 
-/// A group's agreed pass order.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct GroupOrder {
-    /// Group index.
-    pub group: usize,
-    /// Its pass order.
-    pub order: Vec<String>,
-}
-
 /// Decision 4: the global pass order from the groups' orders (roadside unit).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GlobalOrderRequest {
@@ -194,15 +154,6 @@ pub struct GlobalOrderRequest {
     pub round: u32,
     /// What was wrong with the previous answer.
     pub violations: Vec<Violation>,
-}
-
-/// One entry of the global order.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct GlobalEntry {
-    /// Vehicle id.
-    pub id: String,
-    /// Its group index.
-    pub group: usize,
 }
 
 /// The global pass order.

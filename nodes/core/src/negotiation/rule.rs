@@ -16,11 +16,11 @@
 
 use async_trait::async_trait;
 
+use super::decision::{GlobalEntry, PairDecision};
 use super::intra::classify_votes;
 use super::reasoner::{
-    ConsistencyReply, ConsistencyRequest, GlobalEntry, GlobalOrderReply, GlobalOrderRequest,
-    PairClass, PairDecision, Reasoner, ReasonerError, ResolveReply, ResolveRequest, ViewpointReply,
-    ViewpointRequest,
+    ConsistencyReply, ConsistencyRequest, GlobalOrderReply, GlobalOrderRequest, PairClass,
+    Reasoner, ReasonerError, ResolveReply, ResolveRequest, ViewpointReply, ViewpointRequest,
 };
 use crate::conflict::Situation;
 use crate::planner::PlannerOptions;

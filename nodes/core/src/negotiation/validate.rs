@@ -14,7 +14,7 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
-use super::reasoner::{GlobalEntry, GroupOrder, PairDecision, VehiclePair};
+use super::decision::{GlobalEntry, GroupOrder, PairDecision, VehiclePair};
 use crate::conflict::{Precedence, PrecedenceReason};
 
 /// One broken rule.
