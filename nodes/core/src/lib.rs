@@ -23,6 +23,8 @@
 //! Matrix convention everywhere: row `i` is the influencing vehicle, column `j`
 //! the influenced one.
 
+#![deny(missing_docs)]
+
 pub mod conflict;
 pub mod cumulative;
 pub mod error;

@@ -69,20 +69,35 @@ use crate::error::{CoreError, CoreResult};
 /// connected 3-node motifs `M1..M13` of Benson, Gleich, Leskovec (2016).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Motif {
+    /// Single edge `u -> v` (structural: one-way only).
     Ms,
+    /// Double edge `u <-> v`.
     Md,
+    /// Directed 3-cycle `u -> v -> w -> u`.
     M1,
+    /// 3-cycle with one double edge: `u <-> v`, `v -> w`, `w -> u`.
     M2,
+    /// 3-cycle with two double edges: `u <-> v <-> w`, `w -> u`.
     M3,
+    /// Complete bidirected triangle (all six edges).
     M4,
+    /// Feed-forward triangle: `u -> v -> w` and the shortcut `u -> w`.
     M5,
+    /// One vertex pointing at both ends of a double edge: `u -> v`, `u -> w`, `v <-> w`.
     M6,
+    /// Both ends of a double edge pointing at one vertex: `v -> u`, `w -> u`, `v <-> w`.
     M7,
+    /// Out-star: `u -> v`, `u -> w`.
     M8,
+    /// Chain: `u -> v -> w`.
     M9,
+    /// In-star: `v -> u`, `w -> u`.
     M10,
+    /// Double edge with an edge out of it: `u <-> v`, `u -> w`.
     M11,
+    /// Double edge with an edge into it: `u <-> v`, `w -> u`.
     M12,
+    /// Two double edges: `u <-> v <-> w`.
     M13,
 }
 
@@ -90,7 +105,9 @@ pub enum Motif {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum MotifType {
+    /// Every subgraph with the motif's edges counts, extra edges allowed.
     Func,
+    /// Only induced subgraphs count: no edges beyond the motif's.
     Struc,
 }
 
@@ -98,8 +115,11 @@ pub enum MotifType {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Weighting {
+    /// Every instance weighs 1.
     Unweighted,
+    /// The mean of its edge weights.
     Mean,
+    /// The product of its edge weights.
     Product,
 }
 
