@@ -227,6 +227,7 @@ impl CapabilityFile {
         self.file.flush()
     }
 
+    /// The file this handle locks.
     pub fn path(&self) -> &Path {
         &self.path
     }

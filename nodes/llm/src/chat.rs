@@ -12,8 +12,11 @@ use crate::error::LlmResult;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Role {
+    /// The rules and output format, set by the caller.
     System,
+    /// The request.
     User,
+    /// The model.
     Assistant,
 }
 
@@ -31,23 +34,28 @@ impl Role {
 /// One message of a conversation.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ChatMessage {
+    /// Who speaks.
     pub role: Role,
+    /// What is said (plain text).
     pub content: String,
 }
 
 impl ChatMessage {
+    /// The system prompt: rules and output format.
     pub fn system(content: impl Into<String>) -> Self {
         Self {
             role: Role::System,
             content: content.into(),
         }
     }
+    /// A user turn: the request itself.
     pub fn user(content: impl Into<String>) -> Self {
         Self {
             role: Role::User,
             content: content.into(),
         }
     }
+    /// An earlier model turn (few-shot examples, a retried conversation).
     pub fn assistant(content: impl Into<String>) -> Self {
         Self {
             role: Role::Assistant,
@@ -59,6 +67,7 @@ impl ChatMessage {
 /// A chat completion request.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ChatRequest {
+    /// The conversation so far, system prompt first.
     pub messages: Vec<ChatMessage>,
     /// When set, the reply must be one JSON document valid against this schema. The
     /// embedded backend enforces it by constrained decoding; the HTTP backend sends it as
@@ -95,18 +104,21 @@ impl ChatRequest {
         self
     }
 
+    /// Cap the generated tokens at `n`.
     #[must_use]
     pub fn max_tokens(mut self, n: u32) -> Self {
         self.max_tokens = n;
         self
     }
 
+    /// Sample at temperature `t` (0 = greedy).
     #[must_use]
     pub fn temperature(mut self, t: f32) -> Self {
         self.temperature = t;
         self
     }
 
+    /// Fix the sampling seed, for reproducible sampled replies.
     #[must_use]
     pub fn seed(mut self, seed: u64) -> Self {
         self.seed = Some(seed);
@@ -117,11 +129,14 @@ impl ChatRequest {
 /// Token counts of one exchange, as reported by the backend.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Usage {
+    /// Tokens of the rendered conversation.
     pub prompt_tokens: u32,
+    /// Tokens generated.
     pub completion_tokens: u32,
 }
 
 impl Usage {
+    /// Prompt plus completion tokens (what servers bill).
     pub fn total(&self) -> u32 {
         self.prompt_tokens + self.completion_tokens
     }
@@ -143,13 +158,17 @@ pub enum FinishReason {
 /// The assistant's reply.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ChatReply {
+    /// The generated text (with a schema: the JSON document).
     pub content: String,
+    /// Token counts as the backend reported them.
     pub usage: Usage,
     /// Wall time of the whole call, retries included.
     #[serde(with = "duration_secs")]
     pub latency: Duration,
     /// The model that answered, as the backend names it.
     pub model: String,
+    /// Why generation stopped: `Length` means the reply may be cut (or, embedded with a
+    /// schema, closed early).
     pub finish_reason: FinishReason,
 }
 
@@ -169,10 +188,12 @@ pub mod duration_secs {
 
     use serde::{Deserialize, Deserializer, Serializer};
 
+    /// Writes `d` as seconds (`f64`).
     pub fn serialize<S: Serializer>(d: &Duration, s: S) -> Result<S::Ok, S::Error> {
         s.serialize_f64(d.as_secs_f64())
     }
 
+    /// Reads seconds (`f64`); negative or non-finite values are an error.
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Duration, D::Error> {
         let secs = f64::deserialize(d)?;
         Duration::try_from_secs_f64(secs).map_err(serde::de::Error::custom)

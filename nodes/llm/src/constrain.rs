@@ -100,6 +100,7 @@ impl TokenTrie {
         self.nodes.len()
     }
 
+    /// Whether the trie holds no token (only its root).
     pub fn is_empty(&self) -> bool {
         self.nodes.len() <= 1
     }

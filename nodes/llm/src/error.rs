@@ -18,38 +18,66 @@ pub enum LlmError {
     InvalidRequest(String),
     /// The reply JSON schema uses a feature the constrained decoder does not support.
     #[error("unsupported JSON schema at {path}: {reason}")]
-    UnsupportedSchema { path: String, reason: String },
+    UnsupportedSchema {
+        /// JSON pointer of the offending subschema (`#/properties/...`).
+        path: String,
+        /// What is not supported.
+        reason: String,
+    },
     /// Every attempt timed out.
     #[error("LLM request to {url} timed out after {attempts} attempt(s) of {per_attempt:?} each")]
     Timeout {
+        /// The endpoint.
         url: String,
+        /// Attempts made, the first included.
         attempts: u32,
+        /// Limit of each attempt.
         per_attempt: Duration,
     },
     /// The server answered with an HTTP error status (after retries if it was retryable).
     #[error("LLM server {url} answered HTTP {status} after {attempts} attempt(s): {body}")]
     Http {
+        /// The endpoint.
         url: String,
+        /// The last status.
         status: u16,
+        /// Attempts made, the first included.
         attempts: u32,
+        /// Start of the last error body (the server's reason).
         body: String,
     },
     /// The connection failed (refused, reset, DNS) on every attempt.
     #[error("cannot reach LLM server {url} after {attempts} attempt(s): {reason}")]
     Transport {
+        /// The endpoint.
         url: String,
+        /// Attempts made, the first included.
         attempts: u32,
+        /// The last connection error.
         reason: String,
     },
     /// The server answered 200 but the body is not an OpenAI chat completion.
     #[error("malformed reply from LLM server {url}: {reason}")]
-    BadResponse { url: String, reason: String },
+    BadResponse {
+        /// The endpoint.
+        url: String,
+        /// What is wrong with the body.
+        reason: String,
+    },
     /// The GGUF model file does not exist.
     #[error("model file {} not found; run launch_scripts/fetch_model.sh or set V2X_LLM_MODEL_PATH", path.display())]
-    ModelNotFound { path: PathBuf },
+    ModelNotFound {
+        /// Where it was looked for.
+        path: PathBuf,
+    },
     /// The GGUF file could not be read or lacks required metadata.
     #[error("model {}: {reason}", path.display())]
-    ModelLoad { path: PathBuf, reason: String },
+    ModelLoad {
+        /// The file.
+        path: PathBuf,
+        /// What could not be read.
+        reason: String,
+    },
     /// Inference failed inside the model runtime.
     #[error("inference failed: {0}")]
     Inference(String),

@@ -42,15 +42,19 @@ const ERROR_BODY_CHARS: usize = 300;
 pub struct HttpConfig {
     /// Up to and including the API version, e.g. `https://api.openai.com/v1`.
     pub base_url: String,
+    /// Model name sent in every request (servers with one model may ignore it).
     pub model: String,
+    /// Sent as `Authorization: Bearer ...` when set.
     pub api_key: Option<String>,
     /// Limit of one attempt, connection to last byte.
     pub timeout: Duration,
+    /// Limit of the TCP/TLS connect, so a dead server fails fast.
     pub connect_timeout: Duration,
     /// Extra attempts after the first one for retryable failures.
     pub max_retries: u32,
     /// Wait before the first retry; doubles on each further one.
     pub backoff: Duration,
+    /// Learn the structured-output form per server, or pin one.
     pub json_mode: JsonMode,
     /// File shared by the processes of a run to learn each server's form once
     /// (`V2X_LLM_CAPABILITIES`; see [`crate::capability`]).
@@ -134,42 +138,49 @@ impl HttpConfig {
         Ok(c)
     }
 
+    /// Authenticate with `key`.
     #[must_use]
     pub fn api_key(mut self, key: impl Into<String>) -> Self {
         self.api_key = Some(key.into());
         self
     }
 
+    /// Limit each attempt to `t`.
     #[must_use]
     pub fn timeout(mut self, t: Duration) -> Self {
         self.timeout = t;
         self
     }
 
+    /// Retry retryable failures up to `n` more times.
     #[must_use]
     pub fn max_retries(mut self, n: u32) -> Self {
         self.max_retries = n;
         self
     }
 
+    /// Wait `d` before the first retry (doubling after).
     #[must_use]
     pub fn backoff(mut self, d: Duration) -> Self {
         self.backoff = d;
         self
     }
 
+    /// Send (`true`) or strip the `x-` schema extensions.
     #[must_use]
     pub fn schema_extensions(mut self, keep: bool) -> Self {
         self.schema_extensions = keep;
         self
     }
 
+    /// Learn the structured-output form, or pin one.
     #[must_use]
     pub fn json_mode(mut self, m: JsonMode) -> Self {
         self.json_mode = m;
         self
     }
 
+    /// Share learnt server forms with the run's other processes through `path`.
     #[must_use]
     pub fn capabilities_file(mut self, path: impl Into<std::path::PathBuf>) -> Self {
         self.capabilities_file = Some(path.into());
@@ -208,6 +219,7 @@ impl Failure {
 }
 
 impl HttpBackend {
+    /// A backend for `config`; rejects a base URL that is not http(s).
     pub fn new(config: HttpConfig) -> LlmResult<Self> {
         let base = config.base_url.trim_end_matches('/');
         if !(base.starts_with("http://") || base.starts_with("https://")) {
@@ -236,6 +248,7 @@ impl HttpBackend {
         Self::new(HttpConfig::from_env()?)
     }
 
+    /// The settings it was built with.
     pub fn config(&self) -> &HttpConfig {
         &self.config
     }

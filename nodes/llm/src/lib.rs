@@ -16,6 +16,8 @@
 //!   reply schemas per decision, validation and [`transcript`]s; [`replay`] reproduces a
 //!   transcript with no model.
 
+#![deny(missing_docs)]
+
 pub mod capability;
 pub mod chat;
 pub mod compat;

@@ -23,7 +23,10 @@ const BUILTIN: [(&str, &str); 5] = [
 /// One parsed template: a system and a user message with `{{placeholders}}`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Template {
+    /// The decision it renders (`viewpoint`, ...; the file name without `.txt`).
     pub name: String,
+    /// Its `# version: N` line: bumped whenever the text changes, so transcripts and
+    /// replays name the exact wording (`name@version`).
     pub version: u32,
     system: String,
     user: String,
@@ -136,12 +139,17 @@ impl Template {
 /// The templates of the four decisions and the shared rules text.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Prompts {
+    /// Decision 1, a vehicle's viewpoint.
     pub viewpoint: Template,
+    /// Decision 2, consistency classes.
     pub classify: Template,
+    /// Decision 3, divergence resolution.
     pub resolve: Template,
+    /// Decision 4, the global order at the roadside unit.
     pub global_order: Template,
     /// Text of `rules.txt` (its version in [`Prompts::rules_version`]).
     pub rules: String,
+    /// The `# version: N` of `rules.txt`.
     pub rules_version: u32,
 }
 

@@ -45,6 +45,7 @@ fn first(req: &ChatRequest, role: Role) -> &str {
 }
 
 impl ReplayBackend {
+    /// A backend answering from `exchanges`; it names itself after the first one's model.
     pub fn new(exchanges: Vec<Exchange>) -> Self {
         let model = exchanges
             .first()

@@ -15,13 +15,18 @@ use crate::error::{LlmError, LlmResult};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Decision {
+    /// A vehicle's viewpoint on its group's pairs.
     Viewpoint,
+    /// Consistency classes of the viewpoints.
     Classify,
+    /// Resolution of the pairs without exact consensus.
     Resolve,
+    /// The global order from the groups' orders.
     GlobalOrder,
 }
 
 impl Decision {
+    /// The snake-case name, as in JSON and in template names.
     pub fn as_str(self) -> &'static str {
         match self {
             Decision::Viewpoint => "viewpoint",
@@ -39,9 +44,15 @@ pub enum Validation {
     /// Parsed, valid against the schema and the ids in play.
     Valid,
     /// A reply came but could not be used.
-    Invalid { reason: String },
+    Invalid {
+        /// What was wrong: not JSON, or not valid against the schema.
+        reason: String,
+    },
     /// No reply (timeout, HTTP or transport error, deadline).
-    Failed { error: String },
+    Failed {
+        /// The backend's error message.
+        error: String,
+    },
 }
 
 /// One prompt/reply exchange.
@@ -49,6 +60,7 @@ pub enum Validation {
 pub struct Exchange {
     /// Position in the transcript, from 0.
     pub seq: u64,
+    /// Which of the four decisions was asked.
     pub decision: Decision,
     /// The vehicle (viewpoint), the group members (classify, resolve) or `rsu`.
     pub subject: String,
@@ -58,7 +70,9 @@ pub struct Exchange {
     pub template: String,
     /// Model that answered (as the backend names it).
     pub model: String,
+    /// The system message sent.
     pub system: String,
+    /// The user message sent: the rendered request.
     pub prompt: String,
     /// The reply JSON schema sent with the prompt.
     pub schema: serde_json::Value,
@@ -66,8 +80,11 @@ pub struct Exchange {
     pub reply: Option<String>,
     /// Seconds from sending to the reply (or the failure).
     pub latency_s: f64,
+    /// Prompt tokens as the backend reported them (0 on failure).
     pub prompt_tokens: u32,
+    /// Generated tokens as the backend reported them (0 on failure).
     pub completion_tokens: u32,
+    /// What the reasoner made of the reply.
     pub validation: Validation,
 }
 
@@ -89,6 +106,7 @@ impl std::fmt::Debug for Transcript {
 }
 
 impl Transcript {
+    /// An empty transcript without a listener.
     pub fn new() -> Self {
         Self::default()
     }
@@ -127,6 +145,7 @@ impl Transcript {
         std::mem::take(&mut *self.exchanges.lock().unwrap_or_else(|p| p.into_inner()))
     }
 
+    /// Exchanges recorded (and not taken) so far.
     pub fn len(&self) -> usize {
         self.exchanges
             .lock()
@@ -134,6 +153,7 @@ impl Transcript {
             .len()
     }
 
+    /// Whether nothing is recorded.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }

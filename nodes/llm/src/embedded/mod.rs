@@ -83,7 +83,9 @@ pub fn default_model_path() -> PathBuf {
 /// Timing and counts of one generation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Generation {
+    /// The decoded reply.
     pub text: String,
+    /// Why sampling stopped (end of message, or `max_tokens`).
     pub finish: FinishReason,
     /// Prompt tokens, including those served from the prefix cache.
     pub prompt_tokens: usize,
@@ -170,10 +172,12 @@ impl EmbeddedModel {
         })
     }
 
+    /// The name replies carry as their model (given to [`EmbeddedModel::load`]).
     pub fn name(&self) -> &str {
         &self.name
     }
 
+    /// The tokenizer read from the GGUF file.
     pub fn tokenizer(&self) -> &GgufTokenizer {
         &self.tokenizer
     }
@@ -486,6 +490,7 @@ pub struct EmbeddedBackend {
 }
 
 impl EmbeddedBackend {
+    /// A backend over `model`, admitting one generation at a time.
     pub fn new(model: EmbeddedModel) -> Self {
         Self {
             model: Arc::new(model),
@@ -503,6 +508,7 @@ impl EmbeddedBackend {
         Self::load(&default_model_path())
     }
 
+    /// The shared model, for direct [`EmbeddedModel::generate`] calls and its tokenizer.
     pub fn model_handle(&self) -> &Arc<EmbeddedModel> {
         &self.model
     }
