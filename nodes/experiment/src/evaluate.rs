@@ -20,24 +20,40 @@ use crate::timing::Timing;
 /// The bridge's summary could not be used.
 #[derive(Debug, Error)]
 pub enum EvaluateError {
+    /// Not JSON, or not the summary's shape.
     #[error("episode summary is not valid JSON: {0}")]
     Json(#[from] serde_json::Error),
+    /// A route polyline or the conflict map was rejected by the core.
     #[error("episode summary: {0}")]
     Core(#[from] v2x_core::CoreError),
+    /// A vehicle names a route the summary does not list.
     #[error("episode summary: vehicle {vehicle} drives unknown route {route}")]
-    UnknownRoute { vehicle: String, route: String },
+    UnknownRoute {
+        /// The vehicle.
+        vehicle: String,
+        /// The route id it names, absent from `routes`.
+        route: String,
+    },
 }
 
 /// The parts of the bridge's summary that the metrics need.
 #[derive(Debug, Deserialize)]
 pub struct BridgeSummary {
+    /// Policy steps simulated.
     pub steps: u64,
+    /// Simulated time at the end (s).
     pub sim_time: f64,
+    /// Why the episode ended (e.g. `max_steps`, or the environment's reason).
     pub end_reason: String,
+    /// Vehicles that left the intersection box.
     pub cleared: Vec<String>,
+    /// Vehicles that crashed: any one makes the episode a collision.
     pub crashed: Vec<String>,
+    /// Every vehicle's record.
     pub vehicles: Vec<VehicleRecord>,
+    /// The routes the bridge published, for the conflict zones.
     pub routes: Vec<RoutePolyline>,
+    /// The bridge's counters (empty for older bridges).
     #[serde(default)]
     pub bridge: BridgeBlock,
 }
@@ -49,46 +65,73 @@ pub struct BridgeBlock {
     pub timing: Option<Timing>,
 }
 
+/// One vehicle of the summary.
 #[derive(Debug, Deserialize)]
 pub struct VehicleRecord {
+    /// Vehicle id.
     pub id: String,
+    /// Id of its route in [`BridgeSummary::routes`].
     pub route_id: String,
+    /// Speed at spawn (m/s): where free flow starts.
     pub v0: f64,
+    /// When it left the box (s); `None` if it never did (no delay is counted).
     pub cleared_t: Option<f64>,
+    /// Its samples.
     pub trajectory: Track,
 }
 
 /// Samples every policy step: time, position and arc length along the route.
 #[derive(Debug, Deserialize)]
 pub struct Track {
+    /// Time (s).
     pub t: Vec<f64>,
+    /// x (m).
     pub x: Vec<f64>,
+    /// y (m).
     pub y: Vec<f64>,
+    /// Arc length along the route (m): what the zones are measured in.
     pub s: Vec<f64>,
 }
 
+/// A route as the bridge published it.
 #[derive(Debug, Deserialize)]
 pub struct RoutePolyline {
+    /// Route id.
     pub id: String,
+    /// x of the polyline points (m).
     pub xs: Vec<f64>,
+    /// y of the polyline points (m).
     pub ys: Vec<f64>,
+    /// Arc length of the stop line, where the box starts (m).
     pub stop_line_s: f64,
+    /// Arc length where the route leaves the box (m).
     pub box_exit_s: f64,
 }
 
 /// The metrics of one episode.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpisodeMetrics {
+    /// Whether any vehicle crashed.
     pub collision: bool,
+    /// The vehicles that crashed.
     pub crashed: Vec<String>,
+    /// The vehicles that left the box.
     pub cleared: Vec<String>,
+    /// PET of every pair at every conflict zone both entered.
     pub pets: Vec<PairPet>,
+    /// The least PET (s); `None` without any pair.
     pub min_pet: Option<f64>,
+    /// Mean over vehicles of driven distance / time (m/s).
     pub mean_speed: Option<f64>,
+    /// Mean over cleared vehicles of travel time minus free-flow time (s).
     pub mean_delay: Option<f64>,
+    /// Simulated time (s).
     pub sim_s: f64,
+    /// Why the episode ended.
     pub end_reason: String,
+    /// Policy steps simulated.
     pub steps: u64,
+    /// Deadline and fail-safe counters, when the bridge reported them.
     pub timing: Option<Timing>,
 }
 

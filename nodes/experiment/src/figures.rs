@@ -13,7 +13,9 @@ use crate::summary::{Cell, Summary};
 #[derive(Debug, Error)]
 #[error("drawing {path}: {message}")]
 pub struct FigureError {
+    /// The PNG being written.
     pub path: String,
+    /// What the plotting backend said.
     pub message: String,
 }
 

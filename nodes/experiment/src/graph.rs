@@ -14,17 +14,21 @@ use crate::grid::Method;
 pub enum ReasonerSetup {
     /// The deterministic rule reasoner.
     Rule,
-    /// An OpenAI-compatible server at `url` (up to `/v1`; `None`: the nodes'
-    /// `V2X_LLM_BASE_URL`). `ours`: it is `v2x llm-serve`, which understands the schema
-    /// extensions (the run's own server for `--reasoner embedded`).
+    /// An OpenAI-compatible server.
     Server {
+        /// Base URL up to `/v1`; `None`: the nodes' `V2X_LLM_BASE_URL`.
         url: Option<String>,
+        /// Model name; `None`: the nodes' `V2X_LLM_MODEL`.
         model: Option<String>,
+        /// It is `v2x llm-serve`, which understands the schema extensions (the run's own
+        /// server for `--reasoner embedded`).
         ours: bool,
     },
-    /// Every episode replays its transcript from an earlier run's directory:
-    /// `<from>/episodes/<episode>/exchanges.jsonl`.
-    Replay { from: PathBuf },
+    /// Every episode replays its transcript from an earlier run.
+    Replay {
+        /// The earlier run's directory: `<from>/episodes/<episode>/exchanges.jsonl`.
+        from: PathBuf,
+    },
     /// Every negotiating node loads the embedded model itself (`v2x graph`; the
     /// experiment serves one model to all of them instead, as a `Server`).
     Embedded,
@@ -74,8 +78,11 @@ pub struct ProcessSpec {
 /// One episode of the graph.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EpisodeSpec {
+    /// Decision method (or the IDM baseline).
     pub method: Method,
+    /// Vehicles the bridge spawns.
     pub vehicles: usize,
+    /// Scenario seed, passed to the bridge (`--seed`).
     pub seed: u64,
 }
 

@@ -102,10 +102,13 @@ impl fmt::Display for Method {
 /// Errors in a grid specification.
 #[derive(Debug, Error, PartialEq)]
 pub enum GridError {
+    /// A method name outside the vocabulary.
     #[error("unknown method {0:?} (expected ivd, ign, iign, fcfs, idm or optimal)")]
     UnknownMethod(String),
+    /// A vehicle or seed list that does not parse.
     #[error("bad number list {0:?} (expected e.g. 2,4,8 or 0-9)")]
     BadList(String),
+    /// A list with nothing in it (which one: methods, vehicles or seeds).
     #[error("empty {0} list")]
     Empty(&'static str),
 }
@@ -148,8 +151,11 @@ where
 /// Every episode to run, in a stable order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid {
+    /// Decision methods, outermost loop.
     pub methods: Vec<Method>,
+    /// Vehicle counts per episode.
     pub vehicles: Vec<usize>,
+    /// Scenario seeds: the same seed gives every method the same traffic.
     pub seeds: Vec<u64>,
 }
 

@@ -2,6 +2,8 @@
 //! through the node graph, one [`EpisodeRecord`] per episode, aggregated into a
 //! [`Summary`] (Table II layout) and figures in the spirit of Fig. 4 and Fig. 5.
 
+#![deny(missing_docs)]
+
 pub mod evaluate;
 pub mod figures;
 pub mod graph;
@@ -10,6 +12,12 @@ pub mod llm_server;
 pub mod observer;
 pub mod record;
 pub mod report;
+// `runner.rs` is being restructured on another branch, which documents its last public
+// item (`RunOptions::graph`); this expectation then fails the build and must go.
+#[expect(
+    missing_docs,
+    reason = "RunOptions::graph is documented with the runner restructuring"
+)]
 pub mod runner;
 pub mod summary;
 pub mod supervisor;

@@ -29,8 +29,11 @@ pub struct ExchangeError {
 pub struct Observation {
     /// Group sizes of each division, by division id.
     pub divisions: BTreeMap<u32, Vec<usize>>,
+    /// Negotiation records, as received.
     pub records: Vec<NegotiationRecord>,
+    /// Viewpoints published (one reasoner call each).
     pub viewpoints: usize,
+    /// Local orders a vehicle decided alone (IVD; one reasoner call each).
     pub individual_orders: usize,
     /// LLM exchanges, as received.
     pub exchanges: Vec<ReasonerExchange>,

@@ -10,6 +10,7 @@ use crate::timing::{SyncMode, Timing};
 pub struct PairPet {
     /// The vehicle that passed first.
     pub first: String,
+    /// The vehicle that passed second.
     pub second: String,
     /// Seconds from `first` leaving the conflict zone to `second` entering it.
     pub pet: f64,
@@ -39,14 +40,18 @@ pub struct LlmUse {
     pub invalid: u32,
     /// Calls with no reply (timeout, HTTP error, deadline).
     pub failed: u32,
+    /// Prompt tokens over all calls.
     pub prompt_tokens: u64,
+    /// Generated tokens over all calls.
     pub completion_tokens: u64,
     /// Wall seconds per call.
     pub latency_mean_s: Option<f64>,
+    /// Wall seconds of the slowest call.
     pub latency_max_s: Option<f64>,
 }
 
 impl LlmUse {
+    /// Counts and latencies of `exchanges` (`None` latencies without any).
     pub fn of(exchanges: &[Exchange]) -> Self {
         let mut u = Self {
             calls: exchanges.len() as u32,
@@ -73,8 +78,11 @@ impl LlmUse {
 /// The outcome of one episode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeRecord {
+    /// The method's name (`ivd`, `ign`, `iign`, ..., `idm`).
     pub method: String,
+    /// Vehicles spawned.
     pub vehicles: usize,
+    /// Scenario seed.
     pub seed: u64,
     /// `None` when the episode ran to its end; otherwise why it failed. A failed
     /// episode is never counted as safe.
@@ -82,18 +90,25 @@ pub struct EpisodeRecord {
     /// Why earlier attempts at this episode failed to run (it was run again).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub earlier_failures: Vec<String>,
+    /// Whether any vehicle crashed.
     pub collision: bool,
+    /// The vehicles that crashed.
     pub crashed_vehicles: Vec<String>,
+    /// The vehicles that left the box.
     pub cleared_vehicles: Vec<String>,
     /// Smallest PET in seconds; `None` if no pair conflicted.
     pub min_pet: Option<f64>,
+    /// PET of every pair at every conflict zone both entered.
     pub pets: Vec<PairPet>,
     /// Mean over vehicles of their mean speed, m/s (`None` if nothing ran).
     pub mean_speed: Option<f64>,
     /// Mean over cleared vehicles of travel time minus free-flow travel time, s.
     pub mean_delay: Option<f64>,
+    /// Rounds of every settled negotiation (Fig. 5).
     pub rounds: Vec<GroupRounds>,
+    /// Negotiations that ended in the fallback order.
     pub fallbacks: u32,
+    /// Reasoner calls: viewpoints, individual decisions and reasoner-taken decisions.
     pub reasoner_calls: u32,
     /// LLM calls, tokens and latency (LLM reasoners only).
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -13,13 +13,18 @@ use crate::timing::TimingCell;
 /// Mean, minimum, maximum and count of a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Stat {
+    /// Values in the sample.
     pub count: usize,
+    /// Their mean.
     pub mean: f64,
+    /// The least.
     pub min: f64,
+    /// The greatest.
     pub max: f64,
 }
 
 impl Stat {
+    /// The statistics of `values`; `None` for an empty sample.
     pub fn of(values: impl IntoIterator<Item = f64>) -> Option<Self> {
         let mut it = values.into_iter();
         let first = it.next()?;
@@ -42,10 +47,15 @@ impl Stat {
 /// Distribution of PETs over every conflicting pair of the completed episodes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct PetStat {
+    /// PET values (pair and zone) in the distribution.
     pub pairs: usize,
+    /// The least PET (s).
     pub min: f64,
+    /// 5th percentile (s), nearest rank: the near-misses without the single worst.
     pub p5: f64,
+    /// Median (s).
     pub median: f64,
+    /// Mean (s).
     pub mean: f64,
 }
 
@@ -69,27 +79,39 @@ impl PetStat {
 /// One method at one vehicle count.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Cell {
+    /// The method.
     pub method: Method,
+    /// Vehicles per episode.
     pub vehicles: usize,
+    /// Episodes of the cell, failed ones included.
     pub episodes: usize,
+    /// Episodes that did not run to their end.
     pub failed: usize,
+    /// Completed episodes with a collision.
     pub collisions: usize,
     /// Collisions among the completed episodes; `None` if none completed.
     pub collision_rate: Option<f64>,
     /// Completed without collision, over all episodes (failed ones count as unsafe).
     pub safe_passage_rate: f64,
+    /// PETs of every pair of the completed episodes.
     pub pet: Option<PetStat>,
     /// Per-episode minimum PET.
     pub min_pet: Option<Stat>,
+    /// Per-episode mean speed (m/s).
     pub mean_speed: Option<Stat>,
+    /// Per-episode mean delay (s).
     pub mean_delay: Option<Stat>,
+    /// Fallback orders over the completed episodes.
     pub fallbacks: u32,
+    /// Reasoner calls per completed episode.
     pub reasoner_calls: Option<Stat>,
     /// LLM reasoners: model calls, tokens and latency.
     pub llm: Option<LlmCell>,
     /// Deadlines and fail-safe of the completed episodes.
     pub timing: Option<TimingCell>,
+    /// Wall seconds per episode, failed ones included.
     pub wall_s: Option<Stat>,
+    /// Why episodes failed, as `seed N: reason`.
     pub failures: Vec<String>,
     /// Episodes that failed to run and were run again, with the reasons.
     pub retries: Vec<String>,
@@ -98,16 +120,21 @@ pub struct Cell {
 /// What an LLM reasoner did over the completed episodes of a cell.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LlmCell {
+    /// Model calls.
     pub calls: u32,
     /// Share of calls with a usable reply.
     pub valid_rate: Option<f64>,
+    /// Calls whose reply could not be used.
     pub invalid: u32,
+    /// Calls with no reply.
     pub failed: u32,
     /// Tokens per episode.
     pub prompt_tokens: Option<Stat>,
+    /// Generated tokens per episode.
     pub completion_tokens: Option<Stat>,
     /// Mean seconds per call, over all calls.
     pub latency_mean_s: Option<f64>,
+    /// Seconds of the slowest call.
     pub latency_max_s: Option<f64>,
 }
 
@@ -139,16 +166,22 @@ impl LlmCell {
 /// Negotiation rounds of one method for one group size (a row of Table II).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RoundsRow {
+    /// The method.
     pub method: Method,
+    /// `intra` (V2V) or `inter` (V2I).
     pub level: String,
+    /// Vehicles in the negotiating group.
     pub group_size: usize,
+    /// Rounds per negotiation of that size.
     pub rounds: Stat,
 }
 
 /// Everything `summary.json` holds.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
+    /// One per method and vehicle count (Table II, Fig. 4).
     pub cells: Vec<Cell>,
+    /// Rounds by method, level and group size (Fig. 5).
     pub rounds: Vec<RoundsRow>,
 }
 

@@ -16,7 +16,9 @@ pub const GRACE: Duration = Duration::from_secs(3);
 
 /// One process of the graph.
 pub struct Process {
+    /// Name in logs and failure messages.
     pub name: String,
+    /// File that takes its stdout and stderr.
     pub log: PathBuf,
     child: Child,
 }
@@ -27,6 +29,7 @@ impl Process {
         self.child.try_wait()
     }
 
+    /// Operating-system process id.
     pub fn id(&self) -> u32 {
         self.child.id()
     }
@@ -39,6 +42,7 @@ pub struct Supervisor {
 }
 
 impl Supervisor {
+    /// No processes yet.
     pub fn new() -> Self {
         Self::default()
     }
@@ -84,6 +88,7 @@ impl Supervisor {
         Ok(self.processes.len() - 1)
     }
 
+    /// The process [`Supervisor::spawn`] returned `index` for.
     pub fn process(&mut self, index: usize) -> &mut Process {
         &mut self.processes[index]
     }

@@ -58,9 +58,13 @@ impl FromStr for SyncMode {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Quantiles {
+    /// Sample size.
     pub n: u64,
+    /// Median.
     pub p50: Option<f64>,
+    /// 99th percentile.
     pub p99: Option<f64>,
+    /// Maximum.
     pub max: Option<f64>,
 }
 
@@ -70,13 +74,15 @@ pub struct Quantiles {
 pub struct Timing {
     /// Steps on which some driving vehicle had no command answering that step.
     pub steps_missed: u64,
+    /// Vehicle-steps applied from a command answering that very step.
     pub fresh_commands: u64,
     /// Vehicle-steps applied from an older, still valid command.
     pub old_commands_applied: u64,
     /// Older valid commands refused because they would commit the vehicle to a zone.
     pub old_commands_refused: u64,
-    /// Vehicle-steps of minimal-risk manoeuvre, and how often one began.
+    /// Vehicle-steps of minimal-risk manoeuvre.
     pub mrm_vehicle_steps: u64,
+    /// How often a minimal-risk manoeuvre began.
     pub mrm_triggered: u64,
     /// Simulated seconds from the states a command answers to its application.
     pub command_age_s: Quantiles,
@@ -87,19 +93,25 @@ pub struct Timing {
 /// The timing of a cell's completed episodes.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TimingCell {
-    /// Steps simulated, and those on which a command deadline was missed.
+    /// Steps simulated.
     pub steps: u64,
+    /// Steps on which a command deadline was missed.
     pub steps_missed: u64,
+    /// `steps_missed / steps`; `None` without steps.
     pub miss_rate: Option<f64>,
+    /// Minimal-risk manoeuvres begun.
     pub mrm_triggered: u64,
+    /// Vehicle-steps of minimal-risk manoeuvre.
     pub mrm_vehicle_steps: u64,
-    /// Command age at application: median of the episodes' medians, the worst
-    /// episode's 99th percentile, the maximum (simulated s).
+    /// Command age at application (simulated s): median of the episodes' medians.
     pub age_p50: Option<f64>,
+    /// Command age: the worst episode's 99th percentile.
     pub age_p99_worst: Option<f64>,
+    /// Command age: the maximum.
     pub age_max: Option<f64>,
-    /// States -> commands latency: the worst episode's 99th percentile, the maximum (wall s).
+    /// States -> commands latency (wall s): the worst episode's 99th percentile.
     pub latency_p99_worst: Option<f64>,
+    /// States -> commands latency: the maximum.
     pub latency_max: Option<f64>,
 }
 
