@@ -23,9 +23,12 @@
 //! Matrix convention everywhere: row `i` is the influencing vehicle, column `j`
 //! the influenced one.
 
+#![deny(missing_docs)]
+
 pub mod conflict;
 pub mod cumulative;
 pub mod error;
+pub mod footprint;
 pub mod grouping;
 pub mod influence;
 pub mod kinematics;

@@ -2,6 +2,8 @@
 //! through the node graph, one [`EpisodeRecord`] per episode, aggregated into a
 //! [`Summary`] (Table II layout) and figures in the spirit of Fig. 4 and Fig. 5.
 
+#![deny(missing_docs)]
+
 pub mod evaluate;
 pub mod figures;
 pub mod graph;

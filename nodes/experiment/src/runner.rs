@@ -21,6 +21,7 @@ use crate::supervisor::Supervisor;
 /// How to run episodes.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
+    /// The composition of every episode's graph.
     pub graph: GraphConfig,
     /// Everything goes below this directory.
     pub out_dir: PathBuf,
