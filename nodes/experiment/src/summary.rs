@@ -273,6 +273,15 @@ fn cell(method: Method, vehicles: usize, eps: &[&EpisodeRecord]) -> Cell {
     }
 }
 
+/// A markdown table: the header row, its rule, then one row per item of `rows`.
+fn table(md: &mut String, header: &[&str], rows: impl Iterator<Item = Vec<String>>) {
+    let _ = writeln!(md, "| {} |", header.join(" | "));
+    let _ = writeln!(md, "|{}", "---|".repeat(header.len()));
+    for row in rows {
+        let _ = writeln!(md, "| {} |", row.join(" | "));
+    }
+}
+
 fn pct(v: Option<f64>) -> String {
     v.map_or_else(|| "-".to_owned(), |r| format!("{:.0}%", 100.0 * r))
 }
@@ -286,88 +295,125 @@ impl Summary {
     pub fn markdown(&self) -> String {
         let mut md = String::new();
         md.push_str("## Safety and efficiency (Fig. 4)\n\n");
-        md.push_str("| method | vehicles | episodes | failed | safe passage | collision rate | min PET (s) | PET p5 / median (s) | mean speed (m/s) | mean delay (s) | fallbacks |\n");
-        md.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
-        for c in &self.cells {
-            let _ = writeln!(
-                md,
-                "| {} | {} | {} | {} | {:.0}% | {} | {} | {} / {} | {} | {} | {} |",
-                c.method.label(),
-                c.vehicles,
-                c.episodes,
-                c.failed,
-                100.0 * c.safe_passage_rate,
-                pct(c.collision_rate),
-                opt(c.pet.map(|p| p.min), 2),
-                opt(c.pet.map(|p| p.p5), 2),
-                opt(c.pet.map(|p| p.median), 2),
-                opt(c.mean_speed.map(|s| s.mean), 2),
-                opt(c.mean_delay.map(|s| s.mean), 2),
-                c.fallbacks,
-            );
-        }
+        table(
+            &mut md,
+            &[
+                "method",
+                "vehicles",
+                "episodes",
+                "failed",
+                "safe passage",
+                "collision rate",
+                "min PET (s)",
+                "PET p5 / median (s)",
+                "mean speed (m/s)",
+                "mean delay (s)",
+                "fallbacks",
+            ],
+            self.cells.iter().map(|c| {
+                vec![
+                    c.method.label().to_owned(),
+                    c.vehicles.to_string(),
+                    c.episodes.to_string(),
+                    c.failed.to_string(),
+                    format!("{:.0}%", 100.0 * c.safe_passage_rate),
+                    pct(c.collision_rate),
+                    opt(c.pet.map(|p| p.min), 2),
+                    format!(
+                        "{} / {}",
+                        opt(c.pet.map(|p| p.p5), 2),
+                        opt(c.pet.map(|p| p.median), 2)
+                    ),
+                    opt(c.mean_speed.map(|s| s.mean), 2),
+                    opt(c.mean_delay.map(|s| s.mean), 2),
+                    c.fallbacks.to_string(),
+                ]
+            }),
+        );
         md.push_str("\n## Negotiation rounds by group size (Table II)\n\n");
-        md.push_str("| method | level | group size | groups | mean | min | max |\n|---|---|---|---|---|---|---|\n");
-        for r in &self.rounds {
-            let _ = writeln!(
-                md,
-                "| {} | {} | {} | {} | {:.1} | {} | {} |",
-                r.method.label(),
-                r.level,
-                r.group_size,
-                r.rounds.count,
-                r.rounds.mean,
-                r.rounds.min,
-                r.rounds.max
-            );
-        }
+        table(
+            &mut md,
+            &["method", "level", "group size", "groups", "mean", "min", "max"],
+            self.rounds.iter().map(|r| {
+                vec![
+                    r.method.label().to_owned(),
+                    r.level.to_string(),
+                    r.group_size.to_string(),
+                    r.rounds.count.to_string(),
+                    format!("{:.1}", r.rounds.mean),
+                    r.rounds.min.to_string(),
+                    r.rounds.max.to_string(),
+                ]
+            }),
+        );
         if self.cells.iter().any(|c| c.llm.is_some()) {
             md.push_str("\n## LLM reasoner\n\n");
-            md.push_str("| method | vehicles | calls | valid | invalid | failed | prompt tokens / episode | completion tokens / episode | latency mean / max (s) |\n");
-            md.push_str("|---|---|---|---|---|---|---|---|---|\n");
-            for c in &self.cells {
-                let Some(l) = &c.llm else { continue };
-                let _ = writeln!(
-                    md,
-                    "| {} | {} | {} | {} | {} | {} | {} | {} | {} / {} |",
-                    c.method.label(),
-                    c.vehicles,
-                    l.calls,
-                    pct(l.valid_rate),
-                    l.invalid,
-                    l.failed,
-                    opt(l.prompt_tokens.map(|s| s.mean), 0),
-                    opt(l.completion_tokens.map(|s| s.mean), 0),
-                    opt(l.latency_mean_s, 2),
-                    opt(l.latency_max_s, 2),
-                );
-            }
+            table(
+                &mut md,
+                &[
+                    "method",
+                    "vehicles",
+                    "calls",
+                    "valid",
+                    "invalid",
+                    "failed",
+                    "prompt tokens / episode",
+                    "completion tokens / episode",
+                    "latency mean / max (s)",
+                ],
+                self.cells.iter().filter_map(|c| {
+                    let l = c.llm.as_ref()?;
+                    Some(vec![
+                        c.method.label().to_owned(),
+                        c.vehicles.to_string(),
+                        l.calls.to_string(),
+                        pct(l.valid_rate),
+                        l.invalid.to_string(),
+                        l.failed.to_string(),
+                        opt(l.prompt_tokens.map(|s| s.mean), 0),
+                        opt(l.completion_tokens.map(|s| s.mean), 0),
+                        format!("{} / {}", opt(l.latency_mean_s, 2), opt(l.latency_max_s, 2)),
+                    ])
+                }),
+            );
         }
         if self.cells.iter().any(|c| c.timing.is_some()) {
             md.push_str("\n## Deadlines and fail-safe\n\n");
-            md.push_str("| method | vehicles | steps | deadline misses | MRMs triggered | MRM vehicle-steps | command age p50 / worst p99 / max (s) | states -> commands worst p99 / max (ms) |\n");
-            md.push_str("|---|---|---|---|---|---|---|---|\n");
             let ms = |v: Option<f64>| opt(v.map(|s| 1e3 * s), 1);
-            for c in &self.cells {
-                let Some(t) = &c.timing else { continue };
-                let _ = writeln!(
-                    md,
-                    "| {} | {} | {} | {} ({}) | {} | {} | {} / {} / {} | {} / {} |",
-                    c.method.label(),
-                    c.vehicles,
-                    t.steps,
-                    t.steps_missed,
-                    t.miss_rate
-                        .map_or_else(|| "-".to_owned(), |r| format!("{:.2}%", 100.0 * r)),
-                    t.mrm_triggered,
-                    t.mrm_vehicle_steps,
-                    opt(t.age_p50, 2),
-                    opt(t.age_p99_worst, 2),
-                    opt(t.age_max, 2),
-                    ms(t.latency_p99_worst),
-                    ms(t.latency_max),
-                );
-            }
+            table(
+                &mut md,
+                &[
+                    "method",
+                    "vehicles",
+                    "steps",
+                    "deadline misses",
+                    "MRMs triggered",
+                    "MRM vehicle-steps",
+                    "command age p50 / worst p99 / max (s)",
+                    "states -> commands worst p99 / max (ms)",
+                ],
+                self.cells.iter().filter_map(|c| {
+                    let t = c.timing.as_ref()?;
+                    let rate = t
+                        .miss_rate
+                        .map_or_else(|| "-".to_owned(), |r| format!("{:.2}%", 100.0 * r));
+                    Some(vec![
+                        c.method.label().to_owned(),
+                        c.vehicles.to_string(),
+                        t.steps.to_string(),
+                        format!("{} ({rate})", t.steps_missed),
+                        t.mrm_triggered.to_string(),
+                        t.mrm_vehicle_steps.to_string(),
+                        format!(
+                            "{} / {} / {}",
+                            opt(t.age_p50, 2),
+                            opt(t.age_p99_worst, 2),
+                            opt(t.age_max, 2)
+                        ),
+                        format!("{} / {}", ms(t.latency_p99_worst), ms(t.latency_max)),
+                    ])
+                }),
+            );
         }
         self.list_section(&mut md, "Failed episodes (never counted as safe)", |c| {
             &c.failures
