@@ -42,6 +42,24 @@ fn triangle() -> Situation {
     }
 }
 
+/// `leader` 10 m ahead of `follower` on a shared lane.
+fn leads(leader: &str, follower: &str) -> LeaderFollower {
+    LeaderFollower {
+        leader: leader.into(),
+        follower: follower.into(),
+        gap: 10.0,
+        shared_ahead: 50.0,
+    }
+}
+
+/// Group `group`'s local order.
+fn group(group: usize, order: &[&str]) -> GroupOrder {
+    GroupOrder {
+        group,
+        order: ids(order),
+    }
+}
+
 fn ids(v: &[&str]) -> Vec<String> {
     v.iter().map(|s| s.to_string()).collect()
 }
@@ -215,16 +233,7 @@ impl Reasoner for LearnsOnce {
 #[test]
 fn global_negotiation_renegotiates_with_the_violation_stated() {
     let sit = triangle();
-    let groups = vec![
-        GroupOrder {
-            group: 0,
-            order: ids(&["a", "b"]),
-        },
-        GroupOrder {
-            group: 1,
-            order: ids(&["c"]),
-        },
-    ];
+    let groups = vec![group(0, &["a", "b"]), group(1, &["c"])];
     let r = LearnsOnce {
         calls: Mutex::new(0),
     };
@@ -246,22 +255,8 @@ fn global_negotiation_renegotiates_with_the_violation_stated() {
 #[test]
 fn global_fallback_keeps_the_groups_and_leaders() {
     let mut sit = triangle();
-    sit.leader_follower.push(LeaderFollower {
-        leader: "c".into(),
-        follower: "a".into(),
-        gap: 10.0,
-        shared_ahead: 50.0,
-    });
-    let groups = vec![
-        GroupOrder {
-            group: 0,
-            order: ids(&["a", "b"]),
-        },
-        GroupOrder {
-            group: 1,
-            order: ids(&["c"]),
-        },
-    ];
+    sit.leader_follower.push(leads("c", "a"));
+    let groups = vec![group(0, &["a", "b"]), group(1, &["c"])];
     let r = Stubborn::default();
     let out = block_on(negotiate_global(
         &r,
@@ -288,30 +283,8 @@ fn cyclic_group_orders_and_leaders_waive_an_intra_priority() {
         crossing("a", "b", 40.0, 42.0),
         crossing("c", "d", 44.0, 46.0),
     ];
-    sit.leader_follower = vec![
-        LeaderFollower {
-            leader: "d".into(),
-            follower: "a".into(),
-            gap: 10.0,
-            shared_ahead: 50.0,
-        },
-        LeaderFollower {
-            leader: "b".into(),
-            follower: "c".into(),
-            gap: 10.0,
-            shared_ahead: 50.0,
-        },
-    ];
-    let groups = vec![
-        GroupOrder {
-            group: 0,
-            order: ids(&["a", "b"]),
-        },
-        GroupOrder {
-            group: 1,
-            order: ids(&["c", "d"]),
-        },
-    ];
+    sit.leader_follower = vec![leads("d", "a"), leads("b", "c")];
+    let groups = vec![group(0, &["a", "b"]), group(1, &["c", "d"])];
     let out = block_on(negotiate_global(
         &RuleReasoner::default(),
         &groups,
@@ -336,16 +309,7 @@ fn lone_vehicles_and_single_groups_need_no_rounds() {
         (lone.rounds, lone.reasoner_calls, lone.order.clone()),
         (0, 0, ids(&["a"]))
     );
-    let one = block_on(negotiate_global(
-        &r,
-        &[GroupOrder {
-            group: 0,
-            order: ids(&["b", "a"]),
-        }],
-        &sit,
-        &opts,
-    ))
-    .unwrap();
+    let one = block_on(negotiate_global(&r, &[group(0, &["b", "a"])], &sit, &opts)).unwrap();
     assert_eq!((one.rounds, one.reasoner_calls), (0, 0));
     assert!(block_on(negotiate_group(&r, 0, &ids(&["a", "zz"]), &sit, &opts)).is_err());
 }

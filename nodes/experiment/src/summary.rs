@@ -333,7 +333,15 @@ impl Summary {
         md.push_str("\n## Negotiation rounds by group size (Table II)\n\n");
         table(
             &mut md,
-            &["method", "level", "group size", "groups", "mean", "min", "max"],
+            &[
+                "method",
+                "level",
+                "group size",
+                "groups",
+                "mean",
+                "min",
+                "max",
+            ],
             self.rounds.iter().map(|r| {
                 vec![
                     r.method.label().to_owned(),
