@@ -7,7 +7,8 @@ std_msgs/Header header
 uint32 step
 
 # Increases by one whenever the membership changes; viewpoints, records and pass orders
-# name the division they belong to.
+# name the division they belong to. The first division's id is its step + 1, so that a
+# divider that starts late (restarted) gives ids above every earlier one.
 uint32 division_id
 
 # Number of groups (= the length of groups).

@@ -5,6 +5,12 @@
 //! the active set changes. When the membership that comes out differs from the one in
 //! force, the division id goes up by one. Every step gets a division message, so that
 //! the other nodes know which division is in force at that step.
+//!
+//! The first division's id is its step + 1 (1 when the divider is up from step 0). A
+//! divider gives at most one new id per step, so every id it gave by step k is at most
+//! k + 1: a divider that starts later (restarted after a crash) starts above every id its
+//! predecessor can have given, and the agents, the RSU and the planner, which take only
+//! ids above the last one seen, never mistake its divisions for old ones.
 
 use std::time::Instant;
 
@@ -53,7 +59,7 @@ pub struct GroupDivider {
 }
 
 impl GroupDivider {
-    /// A divider; the first division gets id 1.
+    /// A divider; the first division gets id step + 1 (see the module docs).
     pub fn new(opts: DividerOptions) -> Self {
         Self {
             opts,
@@ -131,7 +137,11 @@ impl GroupDivider {
                 .as_ref()
                 .is_none_or(|f| f.groups != groups || f.active != frame.active);
             if changed {
-                self.division_id += 1;
+                self.division_id = if self.in_force.is_none() {
+                    frame.step + 1
+                } else {
+                    self.division_id + 1
+                };
                 self.in_force = Some(InForce {
                     active: frame.active.clone(),
                     groups,
@@ -216,5 +226,36 @@ mod tests {
             .groups
             .iter()
             .all(|g| !g.vehicle_ids.contains(&"a".to_string())));
+    }
+
+    #[test]
+    fn a_divider_started_later_gives_ids_above_its_predecessors() {
+        let mut w = World::default();
+        w.set_map(&map_msg()).unwrap();
+        let cars = |k: u32| -> Vec<Car> {
+            // One more car every step: a new division at every step, the most ids a
+            // divider can give.
+            (0..=k)
+                .map(|i| {
+                    Car::new(
+                        &format!("c{i}"),
+                        (i % 4) as u8,
+                        "straight",
+                        10.0 + f64::from(i),
+                    )
+                })
+                .collect()
+        };
+        let mut first = GroupDivider::new(DividerOptions::default());
+        let mut last = 0;
+        for step in 0..6 {
+            let f = w.ingest(&states_msg(step, &cars(step))).unwrap();
+            last = first.on_frame(&f).unwrap().division_id;
+        }
+        assert_eq!(last, 6, "one new division per step from 1");
+        // The first divider dies after step 5; its successor first sees step 6.
+        let mut second = GroupDivider::new(DividerOptions::default());
+        let f = w.ingest(&states_msg(6, &cars(6))).unwrap();
+        assert_eq!(second.on_frame(&f).unwrap().division_id, 7);
     }
 }

@@ -8,6 +8,7 @@ mod common;
 
 use std::collections::BTreeSet;
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 use axum::extract::State;
 use axum::routing::post;
@@ -217,10 +218,13 @@ async fn the_four_kinds_through_llm_serve() {
     let Some((_server, base)) = common::start_llm_serve().await else {
         return;
     };
-    let http = Arc::new(
-        HttpBackend::new(HttpConfig::new(base, "smollm2-135m-instruct").schema_extensions(true))
-            .unwrap(),
-    );
+    // What is checked is the validity of constrained replies, not their speed: one call
+    // of the embedded model took up to 57 s on a loaded 2-core machine (10 s idle), so
+    // the HTTP timeout must not decide this test.
+    let config = HttpConfig::new(base, "smollm2-135m-instruct")
+        .schema_extensions(true)
+        .timeout(Duration::from_secs(900));
+    let http = Arc::new(HttpBackend::new(config).unwrap());
     let backend: Arc<dyn ChatBackend> = Arc::clone(&http) as _;
     let reasoner = LlmReasoner::new(
         backend,
