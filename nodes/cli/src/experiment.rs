@@ -7,7 +7,7 @@ use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use v2x_core::kinematics::Limits;
-use v2x_experiment::graph::{EpisodeSpec, ReasonerSetup};
+use v2x_experiment::graph::{capabilities_path, EpisodeSpec, GraphConfig, ReasonerSetup};
 use v2x_experiment::llm_server::LlmServer;
 use v2x_experiment::report::{append_jsonl, write_report};
 use v2x_experiment::runner::{run_all, RunOptions};
@@ -158,7 +158,16 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let (reasoner, _server) = reasoner_setup(args)?;
-    let graph = args.graph.config(reasoner)?;
+    let graph = GraphConfig {
+        run_dir: Some(args.out.clone()),
+        ..args.graph.config(reasoner)?
+    };
+    // What an earlier run in this directory learnt of a server may no longer hold.
+    let capabilities = capabilities_path(&args.out);
+    if capabilities.exists() {
+        std::fs::remove_file(&capabilities)
+            .with_context(|| format!("removing {}", capabilities.display()))?;
+    }
     let recorder = graph.bin_dir.join("recorder");
     if args.record {
         anyhow::ensure!(

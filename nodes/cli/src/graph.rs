@@ -107,6 +107,7 @@ impl GraphOptions {
             realtime_factor: self.realtime_factor,
             node_args: self.node_args.clone(),
             bridge_args: self.bridge_args.clone(),
+            run_dir: None,
         })
     }
 }

@@ -61,6 +61,10 @@ pub struct GraphConfig {
     pub node_args: Vec<String>,
     /// Extra arguments for the bridge.
     pub bridge_args: Vec<String>,
+    /// The run's output directory (`v2x experiment --out`; `None` for `v2x graph`). With
+    /// a `Server` reasoner every node of the run shares [`capabilities_path`] in it, so
+    /// the server's structured-output form is negotiated once per run, not per node.
+    pub run_dir: Option<PathBuf>,
 }
 
 /// One process to start.
@@ -99,6 +103,12 @@ pub fn transcript_path(out_dir: &Path, episode: &EpisodeSpec) -> PathBuf {
         .join("exchanges.jsonl")
 }
 
+/// The file through which the nodes of a run share what they learnt of the LLM server
+/// (`V2X_LLM_CAPABILITIES`, see `v2x_llm::capability`).
+pub fn capabilities_path(out_dir: &Path) -> PathBuf {
+    out_dir.join("llm-capabilities.json")
+}
+
 fn strings<const N: usize>(items: [&str; N]) -> Vec<String> {
     items.iter().map(|s| (*s).to_owned()).collect()
 }
@@ -122,18 +132,29 @@ impl GraphConfig {
         args.extend(extra.iter().cloned());
         args.extend(self.llm_timeouts(binary));
         args.extend(self.node_args.iter().cloned());
-        let env = match &self.reasoner {
-            ReasonerSetup::Server { ours: true, .. } => {
-                vec![("V2X_LLM_SCHEMA_EXTENSIONS".to_owned(), "1".to_owned())]
-            }
-            _ => Vec::new(),
-        };
         ProcessSpec {
             name: name.to_owned(),
             program: self.bin_dir.join(binary),
             args,
-            env,
+            env: self.llm_env(),
         }
+    }
+
+    /// What a node is told of the LLM server beside its arguments: `v2x llm-serve` takes
+    /// the schema extensions, and the run's nodes share one capability file.
+    fn llm_env(&self) -> Vec<(String, String)> {
+        let ReasonerSetup::Server { ours, .. } = &self.reasoner else {
+            return Vec::new();
+        };
+        let mut env = Vec::new();
+        if *ours {
+            env.push(("V2X_LLM_SCHEMA_EXTENSIONS".to_owned(), "1".to_owned()));
+        }
+        if let Some(dir) = &self.run_dir {
+            let file = capabilities_path(dir).display().to_string();
+            env.push(("V2X_LLM_CAPABILITIES".to_owned(), file));
+        }
+        env
     }
 
     /// The reasoner options of a negotiating node in `episode`.
@@ -271,6 +292,7 @@ mod tests {
             realtime_factor: 1.0,
             node_args: vec![],
             bridge_args: vec![],
+            run_dir: None,
         }
     }
 
@@ -361,6 +383,75 @@ mod tests {
         assert_eq!(tail, ["--sync", "realtime", "--realtime-factor", "0.5"]);
         let lockstep_bridge = lockstep.last().unwrap();
         assert!(!lockstep_bridge.args.contains(&"--sync".to_owned()));
+    }
+
+    #[test]
+    fn the_nodes_of_a_served_run_share_one_capability_file() {
+        let ep = EpisodeSpec {
+            method: Method::Mode(Mode::Iign),
+            vehicles: 3,
+            seed: 0,
+        };
+        let env_of = |reasoner: ReasonerSetup, run_dir: Option<&str>| {
+            let c = GraphConfig {
+                reasoner,
+                run_dir: run_dir.map(PathBuf::from),
+                ..config()
+            };
+            c.processes(&ep, 1, None)
+                .into_iter()
+                .map(|p| (p.name, p.env))
+                .collect::<Vec<_>>()
+        };
+        let openai = || ReasonerSetup::Server {
+            url: Some("http://127.0.0.1:18555/v1".into()),
+            model: Some("smollm2".into()),
+            ours: false,
+        };
+        let want = (
+            "V2X_LLM_CAPABILITIES".to_owned(),
+            "/runs/x/llm-capabilities.json".to_owned(),
+        );
+        let served = env_of(openai(), Some("/runs/x"));
+        let negotiating: Vec<_> = served
+            .iter()
+            .filter(|(n, _)| n.starts_with("vehicle_agent") || n == "rsu_negotiator")
+            .collect();
+        assert_eq!(negotiating.len(), 4);
+        for (name, env) in &negotiating {
+            assert_eq!(env, &vec![want.clone()], "{name}: one file, no extensions");
+        }
+        let (_, bridge_env) = served.last().unwrap();
+        assert!(bridge_env.is_empty(), "the bridge asks no LLM");
+        // `v2x llm-serve` also gets the extensions; the file is the same.
+        let ours = env_of(
+            ReasonerSetup::Server {
+                url: None,
+                model: None,
+                ours: true,
+            },
+            Some("/runs/x"),
+        );
+        let agent = &ours
+            .iter()
+            .find(|(n, _)| n == "vehicle_agent_cav0")
+            .unwrap()
+            .1;
+        assert!(agent.contains(&want));
+        assert!(agent.contains(&("V2X_LLM_SCHEMA_EXTENSIONS".into(), "1".into())));
+        // No run directory (`v2x graph`), or no server: no file.
+        assert!(env_of(openai(), None).iter().all(|(_, e)| e.is_empty()));
+        for reasoner in [
+            ReasonerSetup::Rule,
+            ReasonerSetup::Embedded,
+            ReasonerSetup::Replay {
+                from: "/runs/a".into(),
+            },
+        ] {
+            assert!(env_of(reasoner, Some("/runs/x"))
+                .iter()
+                .all(|(_, e)| e.is_empty()));
+        }
     }
 
     #[test]

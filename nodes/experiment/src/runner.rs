@@ -311,6 +311,7 @@ mod tests {
                 realtime_factor: 1.0,
                 node_args: Vec::new(),
                 bridge_args: Vec::new(),
+                run_dir: Some(out_dir.clone()),
             },
             out_dir: out_dir.clone(),
             episode_timeout: Duration::from_secs(20),

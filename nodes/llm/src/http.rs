@@ -134,6 +134,12 @@ impl HttpConfig {
         Ok(c)
     }
 
+    /// What one reasoner call may take with these settings (`--reasoner openai`'s call
+    /// timeout): every attempt at its timeout, plus 10 s for the backoffs between them.
+    pub fn call_limit(&self) -> Duration {
+        self.timeout * (self.max_retries + 1) + Duration::from_secs(10)
+    }
+
     #[must_use]
     pub fn api_key(mut self, key: impl Into<String>) -> Self {
         self.api_key = Some(key.into());
@@ -650,6 +656,8 @@ mod tests {
         assert!(d.api_key.is_none());
         assert_eq!(d.json_mode, JsonMode::Auto, "negotiated unless pinned");
         assert!(d.schema_extensions, "the default server is v2x llm-serve");
+        assert_eq!(c.call_limit(), Duration::from_millis(5 * 2500 + 10_000));
+        assert_eq!(d.call_limit(), Duration::from_secs(3 * 60 + 10));
     }
 
     #[test]

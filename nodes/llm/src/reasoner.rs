@@ -149,9 +149,8 @@ impl LlmReasoner {
     /// An OpenAI-compatible server with `config`, the templates of
     /// [`Prompts::from_env`] and a call timeout that covers the backend's own retries.
     pub fn openai_with(config: crate::http::HttpConfig) -> LlmResult<Self> {
-        let per_call = config.timeout * (config.max_retries + 1) + Duration::from_secs(10);
         let options = ReasonerOptions {
-            call_timeout: per_call,
+            call_timeout: config.call_limit(),
             ..ReasonerOptions::default()
         };
         let backend = crate::http::HttpBackend::new(config)?;

@@ -14,14 +14,15 @@ use axum::routing::post;
 use axum::{Json, Router};
 use serde_json::{json, Value};
 use v2x_llm::compat::{kinds_report, run_suite};
+use v2x_llm::http::JsonMode;
 use v2x_llm::prompts::Prompts;
 use v2x_llm::{
     ChatBackend, HttpBackend, HttpConfig, LlmReasoner, ReasonerOptions, SchemaForm, Validation,
 };
 
-/// Every request body the suite sends, each answered with `{}` (invalid for every kind, so
-/// the protocol goes on to ask every kind, resolution included).
-async fn captured_bodies() -> Vec<Value> {
+/// Every request body the suite sends in `mode`, each answered with `{}` (invalid for
+/// every kind, so the protocol goes on to ask every kind, resolution included).
+async fn captured_bodies(mode: JsonMode) -> Vec<Value> {
     let seen: Arc<Mutex<Vec<Value>>> = Arc::default();
     let app = Router::new()
         .route(
@@ -41,8 +42,10 @@ async fn captured_bodies() -> Vec<Value> {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
     tokio::spawn(async move { axum::serve(listener, app).await.unwrap() });
-    let http =
-        HttpBackend::new(HttpConfig::new(format!("http://{addr}/v1"), "gpt-4o-mini")).unwrap();
+    let http = HttpBackend::new(
+        HttpConfig::new(format!("http://{addr}/v1"), "gpt-4o-mini").json_mode(mode),
+    )
+    .unwrap();
     let reasoner = LlmReasoner::new(
         Arc::new(http),
         Prompts::builtin().unwrap(),
@@ -90,7 +93,7 @@ fn keywords(schema: &Value, out: &mut BTreeSet<String>) {
 
 #[tokio::test]
 async fn request_shapes_match_the_published_apis() {
-    let bodies = captured_bodies().await;
+    let bodies = captured_bodies(JsonMode::Auto).await;
     let kinds: BTreeSet<&str> = bodies
         .iter()
         .map(|b| {
@@ -209,6 +212,54 @@ async fn request_shapes_match_the_published_apis() {
             "{name}: {:?}",
             used.difference(&known)
         );
+    }
+}
+
+#[tokio::test]
+async fn the_fallback_forms_keep_to_the_documented_shapes() {
+    // `object-schema`: llama.cpp's extension, `{"type": "json_object", "schema": {...}}`
+    // (llama-cpp-python 0.3.36, llama_cpp/llama_types.py `ChatCompletionRequestResponseFormat`:
+    // `type` "text" | "json_object", `schema` optional; llama.cpp tools/server/README.md,
+    // POST /v1/chat/completions: "response_format ... {"type": "json_object", "schema":
+    // {...}}"). The schema is not repeated in the prompt.
+    for body in captured_bodies(JsonMode::Fixed(SchemaForm::ObjectSchema)).await {
+        let rf = body["response_format"].as_object().unwrap();
+        assert_eq!(rf.keys().collect::<Vec<_>>(), ["schema", "type"], "{rf:?}");
+        assert_eq!(rf["type"], "json_object");
+        assert_eq!(rf["schema"]["type"], "object");
+        assert!(!body["messages"][0]["content"]
+            .as_str()
+            .unwrap()
+            .contains("JSON schema"));
+    }
+    // `object`: OpenAI's JSON mode, exactly `{"type": "json_object"}` (API reference, Create
+    // chat completion, `response_format`: "Important: when using JSON mode, you must also
+    // instruct the model to produce JSON yourself via a system or user message"; the API
+    // answers 400 when no message contains "json"). Ollama maps the same `type` to its
+    // `format: "json"` (ollama openai/openai.go, FromChatRequest) and ignores any `schema`
+    // beside it, which is why this form spells the schema out in the system prompt.
+    // `prompt`: no `response_format` at all, the schema in the system prompt.
+    for (form, want) in [
+        (SchemaForm::Object, Some(json!({"type": "json_object"}))),
+        (SchemaForm::Prompt, None),
+    ] {
+        let bodies = captured_bodies(JsonMode::Fixed(form)).await;
+        assert!(bodies.len() >= 4, "{form}: {} requests", bodies.len());
+        for body in bodies {
+            assert_eq!(body.get("response_format").cloned(), want, "{form}");
+            let system = body["messages"][0]["content"].as_str().unwrap();
+            assert_eq!(body["messages"][0]["role"], "system");
+            assert!(
+                system.to_ascii_lowercase().contains("json") && system.contains("JSON schema"),
+                "{form}: the system prompt asks for JSON and carries the schema"
+            );
+            let schema_text = system.rsplit("JSON schema:\n").next().unwrap();
+            let schema: Value = serde_json::from_str(schema_text.trim()).unwrap();
+            assert_eq!(
+                schema["type"], "object",
+                "{form}: the whole schema, parseable"
+            );
+        }
     }
 }
 

@@ -1,6 +1,8 @@
 //! `v2x-llm-compat`: the compatibility suite ([`v2x_llm::compat`]) against one
 //! OpenAI-compatible server: the reasoner's four request kinds on `--scenes` random
-//! scenes, as `--reasoner openai` sends them (same `V2X_LLM_*` settings). Reports per kind
+//! scenes, as `--reasoner openai` sends them (same `V2X_LLM_*` settings, and the same
+//! per-call limit: `timeout x (retries + 1) + 10 s`, so a call fails here exactly when it
+//! would fail in a node). Reports per kind
 //! (calls, valid / invalid / failed replies, rule-breaking ones, latency, tokens) and the
 //! structured-output form the backend negotiated. JSON on stdout (and in `--out`), one
 //! summary line on stderr. `launch_scripts/llm_compat.sh` runs it against each server that
@@ -8,7 +10,6 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Context;
@@ -16,8 +17,7 @@ use clap::Parser;
 use serde_json::{json, Value};
 use v2x_llm::compat::{kinds_report, run_suite};
 use v2x_llm::http::JsonMode;
-use v2x_llm::prompts::Prompts;
-use v2x_llm::{ChatBackend, HttpBackend, HttpConfig, LlmReasoner, Validation};
+use v2x_llm::{HttpBackend, HttpConfig, LlmReasoner, Validation};
 
 /// Send the four request kinds of the LLM reasoner to an OpenAI-compatible server.
 #[derive(Parser)]
@@ -31,6 +31,12 @@ struct Args {
     /// Random scenes to negotiate.
     #[arg(long, default_value_t = 5)]
     scenes: usize,
+    /// Limit of one HTTP attempt, seconds (else $V2X_LLM_TIMEOUT_S, else 60).
+    #[arg(long)]
+    timeout_s: Option<f64>,
+    /// Extra attempts on timeouts and 5xx (else $V2X_LLM_RETRIES, else 2).
+    #[arg(long)]
+    retries: Option<u32>,
     /// Seed of the scenes.
     #[arg(long, default_value_t = 17)]
     seed: u64,
@@ -56,12 +62,15 @@ fn run(args: Args) -> anyhow::Result<()> {
     let lookup = |key: &str| match key {
         "V2X_LLM_BASE_URL" if args.url.is_some() => args.url.clone(),
         "V2X_LLM_MODEL" if args.model.is_some() => args.model.clone(),
+        "V2X_LLM_TIMEOUT_S" if args.timeout_s.is_some() => args.timeout_s.map(|t| t.to_string()),
+        "V2X_LLM_RETRIES" if args.retries.is_some() => args.retries.map(|r| r.to_string()),
         _ => std::env::var(key).ok().filter(|v| !v.is_empty()),
     };
     let config = HttpConfig::from_lookup(lookup)?;
-    let http = Arc::new(HttpBackend::new(config.clone())?);
-    let backend: Arc<dyn ChatBackend> = Arc::clone(&http) as _;
-    let reasoner = LlmReasoner::new(backend, Prompts::from_env()?, Default::default());
+    // Built as `--reasoner openai` builds it (templates, per-call limit); `http` talks to
+    // the same server, so it shares the process-wide capability and tells the form.
+    let reasoner = LlmReasoner::openai_with(config.clone())?;
+    let http = HttpBackend::new(config.clone())?;
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
@@ -95,6 +104,9 @@ fn run(args: Args) -> anyhow::Result<()> {
             JsonMode::Fixed(f) => f.name(),
         },
         "schema_form": http.schema_form().map(|f| f.name()),
+        "timeout_s": config.timeout.as_secs_f64(),
+        "retries": config.max_retries,
+        "call_limit_s": config.call_limit().as_secs_f64(),
         "scenes": suite.scenes,
         "seed": args.seed,
         "calls": calls,
