@@ -219,9 +219,8 @@ async fn request_shapes_match_the_published_apis() {
 async fn the_fallback_forms_keep_to_the_documented_shapes() {
     // `object-schema`: llama.cpp's extension, `{"type": "json_object", "schema": {...}}`
     // (llama-cpp-python 0.3.36, llama_cpp/llama_types.py `ChatCompletionRequestResponseFormat`:
-    // `type` "text" | "json_object", `schema` optional; llama.cpp tools/server/README.md,
-    // POST /v1/chat/completions: "response_format ... {"type": "json_object", "schema":
-    // {...}}"). The schema is not repeated in the prompt.
+    // `type` "text" | "json_object", `schema` optional; the 0.3.36 server answers it, see
+    // docs/LLM.md). The schema is not repeated in the prompt.
     for body in captured_bodies(JsonMode::Fixed(SchemaForm::ObjectSchema)).await {
         let rf = body["response_format"].as_object().unwrap();
         assert_eq!(rf.keys().collect::<Vec<_>>(), ["schema", "type"], "{rf:?}");
