@@ -276,18 +276,6 @@ def test_idm_mode_runs_without_commands_and_keeps_idm_class_constants():
     assert (IDMVehicle.DISTANCE_WANTED, IDMVehicle.COMFORT_ACC_MAX, IDMVehicle.COMFORT_ACC_MIN) == before
 
 
-def test_rgb_frames_are_rendered_offscreen(tmp_path):
-    env = CavIntersectionEnv(SimConfig(n_vehicles=2, seed=1), render_mode="rgb_array")
-    env.start_recording()
-    for _ in range(3):
-        env.step({i: 0.0 for i in env.live_ids})
-    assert len(env.frames) == 4
-    frame = env.frames[-1]
-    assert frame.shape == (600, 600, 3) and len(np.unique(frame.reshape(-1, 3), axis=0)) > 3
-    env.save_gif(str(tmp_path / "ep.gif"), every=1)
-    assert (tmp_path / "ep.gif").read_bytes()[:6] == b"GIF89a"
-
-
 def test_map_frame_is_y_north_with_right_hand_traffic():
     env = one(0, "straight")  # from the south, northbound
     st = env.vehicle_states()[0]

@@ -36,6 +36,7 @@ from . import topics
 from . import failsafe
 from .commands import CommandBuffer
 from .sim import CavIntersectionEnv, SimConfig, SimError
+from .timeline import Timeline
 
 log = logging.getLogger("v2x_bridge")
 
@@ -73,6 +74,13 @@ class BridgeOptions:
             raise SimError("wait_for_planner, settle and linger must be >= 0")
         if self.expect_subscribers < 1:
             raise SimError("expect_subscribers must be >= 1")
+        if self.gif is not None:
+            from .render import VideoError, check_output
+
+            try:
+                check_output(self.gif)
+            except VideoError as e:
+                raise SimError(f"--gif: {e}") from e
 
 
 def _stats(xs: list[float]) -> dict:
@@ -99,9 +107,10 @@ class Bridge:
         sim_cfg.validate()
         opts.validate()
         self.cfg, self.opts, self.convert = sim_cfg, opts, convert
-        self.env = CavIntersectionEnv(sim_cfg, render_mode="rgb_array" if opts.gif else None)
-        if opts.gif:
-            self.env.start_recording()
+        self.env = CavIntersectionEnv(sim_cfg)
+        # --gif: what the graph exchanges, drawn after the episode (render.py).
+        self.timeline = Timeline() if opts.gif else None
+        self.render_info: dict = {}
         self.buffer = CommandBuffer(lockstep=opts.sync == "lockstep", on_missing=opts.on_missing,
                                     brake=opts.brake)
         self.stop_reason: str | None = None
@@ -135,12 +144,28 @@ class Bridge:
         self.sub_cmd = self.node.create_subscription(
             AccelerationCommandArray, topics.ACCELERATION_COMMANDS, self._on_commands,
             q(topics.ACCELERATION_COMMANDS))
+        if self.timeline is not None:
+            self._subscribe_for_video()
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+
+    def _subscribe_for_video(self) -> None:
+        """The division, orders and records, for the video only. Deep histories: a burst
+        that arrives between two spins must not push out what a frame needs."""
+        from v2x_msgs.msg import GroupAssignment, NegotiationRecord, PassOrder
+
+        tl = self.timeline
+        for cls, topic, take in ((GroupAssignment, topics.GROUPS, tl.add_groups),
+                                 (PassOrder, topics.PASS_ORDER, tl.add_pass_order),
+                                 (PassOrder, topics.LOCAL_ORDERS, tl.add_local_order),
+                                 (NegotiationRecord, topics.NEGOTIATION_RECORDS, tl.add_record)):
+            self.node.create_subscription(cls, topic, take, topics.qos(topic, depth=1000))
 
     # --- callbacks ---------------------------------------------------------------------
     def _on_commands(self, msg) -> None:
         self.messages_in += 1
+        if self.timeline is not None:
+            self.timeline.add_commands(msg)
         if self.cfg.mode == "idm":
             self.buffer.ignored["idm_mode"] += len(msg.commands)
             return
@@ -215,7 +240,10 @@ class Bridge:
         env, c = self.env, self.convert
         t = env.time
         self.pub_clock.publish(c.clock_msg(t))
-        self.pub_states.publish(c.states_msg(env.vehicle_states(), env.policy_steps, t))
+        states = c.states_msg(env.vehicle_states(), env.policy_steps, t)
+        self.pub_states.publish(states)
+        if self.timeline is not None:
+            self.timeline.add_states(states)
         self.states_wall[env.policy_steps] = time.monotonic()
         self.pub_status.publish(c.status_msg(env.policy_steps, t, self.cfg.seed, env.crashed_ids(),
                                              env.cleared, reason))
@@ -268,7 +296,10 @@ class Bridge:
     def run(self) -> dict:
         """Runs the episode and returns its summary."""
         wall0 = time.monotonic()
-        self.pub_map.publish(self.convert.map_msg(self.env.route_polylines(), 0.0))
+        map_msg = self.convert.map_msg(self.env.route_polylines(), 0.0)
+        self.pub_map.publish(map_msg)
+        if self.timeline is not None:
+            self.timeline.add_map(map_msg)
         if not self._wait_for_graph() and self.stop_reason is None:
             self.request_stop("no_planner")
             self.logger.error(
@@ -294,9 +325,22 @@ class Bridge:
             self.step_wall.append(time.monotonic() - t_step)
         loop_s = time.monotonic() - loop0
         self._spin_until(time.monotonic() + self.opts.linger)
-        if self.opts.gif:
-            self.env.save_gif(self.opts.gif)
+        if self.timeline is not None:
+            self._render()
         return self.summary(reason, time.monotonic() - wall0, loop_s)
+
+    def _render(self) -> None:
+        from .render import VideoError, render_timeline
+
+        t0 = time.monotonic()
+        title = f"{self.cfg.n_vehicles} vehicles, seed {self.cfg.seed}"
+        try:
+            frames = render_timeline(self.timeline, self.opts.gif, title=title, dt=self.cfg.dt)
+        except VideoError as e:
+            self.logger.error(f"--gif {self.opts.gif}: {e}")
+            self.render_info = {"error": str(e)}
+            return
+        self.render_info = {"frames": frames, "wall_s": round(time.monotonic() - t0, 4)}
 
     def summary(self, reason: str, wall_s: float, loop_s: float) -> dict:
         out = self.env.summary()
@@ -311,6 +355,7 @@ class Bridge:
             "defaulted_commands": self.buffer.defaulted,
             "ignored_commands": dict(self.buffer.ignored),
             "command_messages": self.messages_in,
+            **({"render": self.render_info} if self.timeline is not None else {}),
             "timing": self.timing_summary(),
             "step_wall_s": _stats(self.step_wall),
             "command_wait_s": _stats(self.wait_wall),
@@ -370,7 +415,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="wall seconds the graph must stay unchanged before step 0 (discovery settled)")
     p.add_argument("--linger", type=float, default=0.5, help="wall seconds to keep serving at the end")
     p.add_argument("--out", default=None, help="write the episode summary JSON here")
-    p.add_argument("--gif", default=None, help="render the episode to this animated GIF")
+    p.add_argument("--gif", default=None,
+                   help="draw the episode (groups, ranks, zones, negotiation) to this .gif, or .mp4 "
+                        "with ffmpeg on PATH")
     p.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"))
     return p.parse_args(argv)
 

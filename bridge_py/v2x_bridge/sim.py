@@ -23,7 +23,6 @@ after every substep.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Literal
@@ -414,12 +413,6 @@ def _state_of(v: CavVehicle | IntersectionIdmVehicle) -> VehicleState:
         segment=v.segment, s=float(v.route_s), crashed=bool(v.crashed))
 
 
-class _Origin:
-    """A fixed point for the viewer to centre on."""
-
-    position = np.zeros(2)
-
-
 class CavIntersectionEnv(IntersectionEnv):
     """``intersection-v0`` with exactly ``cfg.n_vehicles`` vehicles and no other traffic.
 
@@ -427,13 +420,10 @@ class CavIntersectionEnv(IntersectionEnv):
     step and returns ``(states, 0.0, terminated, truncated, info)``.
     """
 
-    def __init__(self, cfg: SimConfig, render_mode: str | None = None):
+    def __init__(self, cfg: SimConfig):
         cfg.validate()
         self.cfg = cfg
         self._episode_seed = cfg.seed
-        if render_mode is not None:
-            os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
-        self.frames: list[np.ndarray] = []
         self.records: dict[int, VehicleRecord] = {}
         self.crashes: list[Crash] = []
         self.cleared: list[str] = []
@@ -445,12 +435,7 @@ class CavIntersectionEnv(IntersectionEnv):
                 "policy_frequency": cfg.policy_frequency,
                 "duration": cfg.time_limit,
                 "controlled_vehicles": cfg.n_vehicles,
-                "screen_width": 600,
-                "screen_height": 600,
-                "centering_position": [0.5, 0.5],
-                "scaling": 3.2,  # px per m: the whole 91 m spawn range is in view
             },
-            render_mode=render_mode,
         )
 
     # --- highway-env hooks -------------------------------------------------------
@@ -484,7 +469,7 @@ class CavIntersectionEnv(IntersectionEnv):
             v.vid: VehicleRecord(v.vid, sp.entry, sp.turn, sp.route_id, sp.distance_to_stop_line, sp.speed)
             for v, sp in zip(self.road.vehicles, spawns)
         }
-        self.crashes, self.cleared, self.frames = [], [], []
+        self.crashes, self.cleared = [], []
         self.open_ended = False  # continuous traffic: only the time limit ends the episode
         self.policy_steps = 0
         self.done_reason = None
@@ -541,8 +526,6 @@ class CavIntersectionEnv(IntersectionEnv):
         self._record()
         self._clear_vehicles()
         self._update_done()
-        if self.render_mode == "rgb_array" and self.viewer is not None:
-            self.frames.append(self.render())
         states = self.vehicle_states()
         return states, 0.0, self._is_terminated(), self._is_truncated(), self._info(states)
 
@@ -564,24 +547,6 @@ class CavIntersectionEnv(IntersectionEnv):
     def route_polylines(self, spacing: float = 1.0) -> list[RoutePolyline]:
         """All 12 routes (4 entries x 3 turns), sampled about every ``spacing`` metres."""
         return [self._polyline(e, t, spacing) for e in range(4) for t in TURNS]
-
-    def start_recording(self) -> None:
-        """Collects an ``rgb_array`` frame after every step (needs render_mode='rgb_array')."""
-        if self.render_mode != "rgb_array":
-            raise SimError("frames need CavIntersectionEnv(..., render_mode='rgb_array')")
-        self.render()  # creates the viewer
-        self.viewer.observer_vehicle = _Origin()
-        self.frames = [self.render()]
-
-    def save_gif(self, path: str, every: int = 2) -> None:
-        """Writes the collected frames as an animated GIF (every ``every``-th frame)."""
-        from PIL import Image
-
-        if not self.frames:
-            raise SimError("no frames collected: call start_recording() before stepping")
-        images = [Image.fromarray(f) for f in self.frames[::every]]
-        duration_ms = int(1000 * every / self.cfg.policy_frequency)
-        images[0].save(path, save_all=True, append_images=images[1:], duration=duration_ms, loop=0)
 
     def summary(self) -> dict:
         """The episode as plain JSON-ready data: config, per-vehicle records with

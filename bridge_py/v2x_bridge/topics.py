@@ -23,6 +23,16 @@ ACCELERATION_COMMANDS = "/v2x/acceleration_commands"
 EPISODE_STATUS = "/v2x/episode_status"
 """v2x_msgs/EpisodeStatus, every step; the last one has done = true."""
 
+# The graph's topics the bridge reads only to draw its --gif (render.py, timeline.py).
+GROUPS = "/v2x/groups"
+"""v2x_msgs/GroupAssignment from the group divider: the division in force, every step."""
+PASS_ORDER = "/v2x/pass_order"
+"""v2x_msgs/PassOrder from the RSU: the global order in force, transient local."""
+LOCAL_ORDERS = "/v2x/negotiation/local_orders"
+"""v2x_msgs/PassOrder from each vehicle agent: a group's or a vehicle's order."""
+NEGOTIATION_RECORDS = "/v2x/negotiation/records"
+"""v2x_msgs/NegotiationRecord from the agents and the RSU: one per round."""
+
 NODE_NAME = "sim_bridge"
 
 
@@ -44,17 +54,22 @@ QOS: dict[str, QosSpec] = {
     VEHICLE_STATES: QosSpec(reliable=True, depth=10, transient_local=True),
     ACCELERATION_COMMANDS: QosSpec(reliable=True, depth=10, transient_local=False),
     EPISODE_STATUS: QosSpec(reliable=True, depth=10, transient_local=False),
+    GROUPS: QosSpec(reliable=True, depth=1, transient_local=True),
+    PASS_ORDER: QosSpec(reliable=True, depth=1, transient_local=True),
+    LOCAL_ORDERS: QosSpec(reliable=True, depth=8, transient_local=True),
+    NEGOTIATION_RECORDS: QosSpec(reliable=True, depth=100, transient_local=False),
 }
 
 
-def qos(topic: str):
-    """The ``rclpy.qos.QoSProfile`` of ``topic``."""
+def qos(topic: str, depth: int | None = None):
+    """The ``rclpy.qos.QoSProfile`` of ``topic``; ``depth`` overrides the history depth of
+    a subscription (it does not change which writers match)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     spec = QOS[topic]
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=spec.depth,
+        depth=spec.depth if depth is None else depth,
         reliability=ReliabilityPolicy.RELIABLE if spec.reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local else DurabilityPolicy.VOLATILE,
     )

@@ -39,7 +39,7 @@ enum Command {
     /// The processes of one episode of the node graph (executables, arguments), as
     /// JSON: what `experiment` starts and the Python launchers run.
     Graph(graph::GraphArgs),
-    /// Recorded bags: info, negotiation records as JSON lines, recovery.
+    /// Recorded bags: info, negotiation records as JSON lines, recovery, the episode video.
     Bag(v2x_recorder::cli::BagArgs),
     /// An OpenAI-compatible server (/v1/chat/completions, /v1/models) over the
     /// embedded model, until SIGINT/SIGTERM.

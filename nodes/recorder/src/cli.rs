@@ -40,6 +40,9 @@ pub enum BagCommand {
     Negotiations(NegotiationsArgs),
     /// Make a bag whose recording was cut off (crash, kill) complete again.
     Recover(RecoverArgs),
+    /// The episode video of a bag (vehicles by group with ids and ranks, conflict zones,
+    /// time, division, negotiation outcome): runs bridge_py's `v2x-render`.
+    Render(RenderArgs),
 }
 
 /// `v2x bag info DIR`.
@@ -69,6 +72,26 @@ pub struct RecoverArgs {
     pub dir: PathBuf,
 }
 
+/// `v2x bag render DIR --out FILE.gif|.mp4`.
+#[derive(Debug, Clone, PartialEq, Eq, Args)]
+pub struct RenderArgs {
+    /// The bag directory (or its .mcap file).
+    pub dir: PathBuf,
+    /// The video to write: FILE.gif, or FILE.mp4 (needs ffmpeg on PATH).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Draw every N-th step (and the last).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..))]
+    pub every: u32,
+    /// Title on the frames (default: the bag's name).
+    #[arg(long)]
+    pub title: Option<String>,
+    /// The renderer to run: the Python entry point of bridge_py (found on PATH, as
+    /// `launch_scripts/env.sh` sets it).
+    #[arg(long, default_value = "v2x-render")]
+    pub renderer: PathBuf,
+}
+
 impl BagArgs {
     /// Runs the subcommand, printing to `out`.
     ///
@@ -79,6 +102,7 @@ impl BagArgs {
             BagCommand::Info(a) => a.run(out),
             BagCommand::Negotiations(a) => a.run(out),
             BagCommand::Recover(a) => a.run(out),
+            BagCommand::Render(a) => a.run(),
         }
     }
 }
@@ -144,6 +168,37 @@ impl RecoverArgs {
     }
 }
 
+impl RenderArgs {
+    /// The renderer's command line.
+    pub fn command(&self) -> std::process::Command {
+        let mut cmd = std::process::Command::new(&self.renderer);
+        cmd.arg(&self.dir)
+            .arg("--out")
+            .arg(&self.out)
+            .arg("--every")
+            .arg(self.every.to_string());
+        if let Some(title) = &self.title {
+            cmd.arg("--title").arg(title);
+        }
+        cmd
+    }
+
+    /// Replaces this process with the renderer, so that its output and exit status (2
+    /// with one line for bad input) are the command's. The drawing lives in Python
+    /// beside the bridge, which draws the same frames live (`--gif`).
+    ///
+    /// # Errors
+    /// [`BagError::Renderer`] when it cannot be started.
+    pub fn run(&self) -> BagResult<()> {
+        use std::os::unix::process::CommandExt;
+        let cause = self.command().exec();
+        Err(BagError::Renderer {
+            program: self.renderer.clone(),
+            cause,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -173,6 +228,19 @@ mod tests {
                 output: Some("n.jsonl".into())
             })
         );
+        let Cli::Bag(a) =
+            Cli::try_parse_from(["v2x", "bag", "render", "d", "--out", "v.mp4", "--every", "3"])
+                .unwrap();
+        let BagCommand::Render(r) = &a.command else {
+            panic!("{a:?}")
+        };
+        assert_eq!((r.every, r.title.as_deref()), (3, None));
+        let cmd = r.command();
+        assert_eq!(cmd.get_program(), "v2x-render");
+        let args: Vec<_> = cmd.get_args().collect();
+        assert_eq!(args, ["d", "--out", "v.mp4", "--every", "3"]);
+        assert!(Cli::try_parse_from(["v2x", "bag", "render", "d", "--out", "v.gif", "--every", "0"]).is_err());
+        assert!(Cli::try_parse_from(["v2x", "bag", "render", "d"]).is_err());
         assert!(Cli::try_parse_from(["v2x", "bag", "info"]).is_err());
         assert!(Cli::try_parse_from(["v2x", "bag", "play", "d"]).is_err());
     }

@@ -60,6 +60,17 @@ pub enum BagError {
         #[source]
         source: v2x_msgs::CdrError,
     },
+    /// The episode renderer (bridge_py's `v2x-render`) could not be started.
+    #[error(
+        "cannot start the renderer {program:?}: {cause} (it is bridge_py's v2x-render; \
+         `source launch_scripts/env.sh` puts it on PATH)"
+    )]
+    Renderer {
+        /// The program run.
+        program: PathBuf,
+        /// Why it did not start.
+        cause: std::io::Error,
+    },
     /// Output (e.g. JSON lines) could not be written.
     #[error("cannot write the output: {0}")]
     Output(#[source] std::io::Error),
