@@ -45,10 +45,11 @@ def _tint(rgb: tuple[int, int, int], share: float = 0.45) -> tuple[int, ...]:
 
 
 def palette() -> list[int]:
-    """The 256-entry RGB palette of every frame."""
+    """The RGB palette of every frame: 32 entries, so a GIF takes 5 bits per pixel
+    without Pillow's palette optimisation (a histogram of every frame)."""
     entries = list(_BASE_RGB) + [(0, 0, 0)] * (GROUP0 - len(_BASE_RGB))
     entries += list(GROUP_RGB) + [_tint(c) for c in GROUP_RGB]
-    entries += [(0, 0, 0)] * (256 - len(entries))
+    assert len(entries) == 32
     return [c for rgb in entries for c in rgb]
 
 
@@ -355,7 +356,7 @@ def write_video(images, path: str | Path, fps: float) -> int:
         if not images:
             raise VideoError("no frames to write")
         images[0].save(path, save_all=True, append_images=images[1:],
-                       duration=round(1000 / fps), loop=0)
+                       duration=round(1000 / fps), loop=0, optimize=False)
         return len(images)
     return _write_mp4(images, Path(path), fps)
 
