@@ -228,9 +228,10 @@ mod tests {
                 output: Some("n.jsonl".into())
             })
         );
-        let Cli::Bag(a) =
-            Cli::try_parse_from(["v2x", "bag", "render", "d", "--out", "v.mp4", "--every", "3"])
-                .unwrap();
+        let Cli::Bag(a) = Cli::try_parse_from([
+            "v2x", "bag", "render", "d", "--out", "v.mp4", "--every", "3",
+        ])
+        .unwrap();
         let BagCommand::Render(r) = &a.command else {
             panic!("{a:?}")
         };
@@ -239,7 +240,10 @@ mod tests {
         assert_eq!(cmd.get_program(), "v2x-render");
         let args: Vec<_> = cmd.get_args().collect();
         assert_eq!(args, ["d", "--out", "v.mp4", "--every", "3"]);
-        assert!(Cli::try_parse_from(["v2x", "bag", "render", "d", "--out", "v.gif", "--every", "0"]).is_err());
+        assert!(Cli::try_parse_from([
+            "v2x", "bag", "render", "d", "--out", "v.gif", "--every", "0"
+        ])
+        .is_err());
         assert!(Cli::try_parse_from(["v2x", "bag", "render", "d"]).is_err());
         assert!(Cli::try_parse_from(["v2x", "bag", "info"]).is_err());
         assert!(Cli::try_parse_from(["v2x", "bag", "play", "d"]).is_err());
