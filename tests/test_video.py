@@ -162,3 +162,25 @@ def test_bag_render_bad_input_is_one_line_and_exit_2(v2x, tmp_path):
                                     env={**os.environ, "PATH": venv_bin}))
         assert "needs ffmpeg" in line
     assert not any(tmp_path.glob("v.*"))
+
+
+def test_mp4_frames_are_piped_to_ffmpeg_as_rgb(episode, tmp_path, monkeypatch):
+    """Our side of the MP4 path, with a stand-in ffmpeg that keeps the raw frames it is
+    piped (the real encoder is not installed here): frame size and count as announced,
+    and a failing encoder is a VideoError naming its last line."""
+    from v2x_bridge.render import VideoError
+
+    fake = tmp_path / "bin" / "ffmpeg"
+    fake.parent.mkdir()
+    fake.write_text('#!/bin/sh\nfor a; do last="$a"; done\n'
+                    'echo "$@" > "$last.args"\ncat > "$last"\n')
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{fake.parent}:{os.environ['PATH']}")
+    out = tmp_path / "ep.mp4"
+    n = render_timeline(episode, out, every=5)
+    args = (tmp_path / "ep.mp4.args").read_text().split()
+    assert args[args.index("-s") + 1] == "1040x720" and args[args.index("-r") + 1] == "2.0"
+    assert n == len(episode.frame_steps(5)) and out.stat().st_size == n * 1040 * 720 * 3
+    fake.write_text('#!/bin/sh\necho "Unknown encoder libx264" >&2\nexit 1\n')  # reads nothing
+    with pytest.raises(VideoError, match="ffmpeg failed: Unknown encoder libx264"):
+        render_timeline(episode, tmp_path / "bad.mp4", every=5)

@@ -372,11 +372,17 @@ def _write_mp4(images, path: Path, fps: float) -> int:
                      "-s", f"{w}x{h}", "-r", f"{fps}", "-i", "-", "-pix_fmt", "yuv420p",
                      "-vcodec", "libx264", str(path)],
                     stdin=subprocess.PIPE, stderr=subprocess.PIPE)
-            proc.stdin.write(img.convert("RGB").tobytes())
+            try:
+                proc.stdin.write(img.convert("RGB").tobytes())
+            except BrokenPipeError:  # it stopped reading: its status and stderr say why
+                break
             n += 1
     finally:
         if proc is not None:
-            proc.stdin.close()
+            try:
+                proc.stdin.close()
+            except BrokenPipeError:
+                pass
             err = proc.stderr.read().decode(errors="replace").strip()
             if proc.wait() != 0:
                 raise VideoError(f"ffmpeg failed: {err.splitlines()[-1] if err else proc.returncode}")
