@@ -88,10 +88,16 @@ def test_frames_say_the_division_the_order_in_force_and_the_outcome(episode):
     assert [o.text() for o in f.outcomes] == ["V2V g0: consensus in 1 round",
                                               "V2I (RSU): fallback after 2 rounds"]
     assert len(f.zones) == 4 and {z.group for z in f.zones} == {0, 1}
-    f = frames[12]  # the new division has a group order only
-    assert (f.division_id, f.order_kind, f.global_order) == (2, "group", ())
-    assert {c.id: c.rank for c in f.cars} == {"cav3": 1, "cav1": 2, "cav0": 3, "cav2": 4}
+    f = frames[12]  # no global order for the new division: the planner keeps division 1's
+    assert (f.division_id, f.order_kind, f.order_division) == (2, "global", 1)
+    assert {c.id: c.rank for c in f.cars} == {"cav2": 1, "cav0": 2, "cav3": 3, "cav1": 4}
     assert [o.text() for o in f.outcomes] == ["V2V g0: consensus in 3 rounds"]
+    # Without global orders (IGN) the group orders are in force.
+    frames = {f.step: f for f in dataclasses.replace(episode, globals={}).frames()}
+    assert (frames[5].order_kind, {c.rank for c in frames[5].cars}) == ("none", {None})
+    f = frames[12]
+    assert (f.division_id, f.order_kind, f.order_division, f.global_order) == (2, "group", 2, ())
+    assert {c.id: c.rank for c in f.cars} == {"cav3": 1, "cav1": 2, "cav0": 3, "cav2": 4}
 
 
 def test_frame_steps_are_every_nth_and_the_last(episode):

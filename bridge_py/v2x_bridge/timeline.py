@@ -9,9 +9,9 @@ frame shows what was in force at its step however late a message arrived.
 
 Per step k a :class:`FrameView` holds the states of step k; the division of step k (the
 ``GroupAssignment`` with ``step`` k, or the latest earlier one); the order in force for
-that division, as the action planner takes it (the RSU's global order; otherwise each
-group's local order, IGN; otherwise each vehicle's own, IVD), or the newest earlier
-division's if none came for it; each vehicle's conflict zones ahead from the planner's
+that division, as the action planner takes it (in an episode with global orders, the
+RSU's; otherwise each group's local order, IGN, or each vehicle's own, IVD), or the
+newest earlier division's if none came for it; each vehicle's conflict zones ahead from the planner's
 commands of step k; and the outcome of the newest negotiation whose records are stamped
 no later than step k.
 """
@@ -123,7 +123,6 @@ class FrameView:
     outcome_division: int | None
     outcomes: tuple[Outcome, ...]
     zones: tuple[Zone, ...]
-    cleared: int = 0
 
 
 @dataclass
@@ -233,12 +232,14 @@ class Timeline:
 
     def _order_in_force(self, division_id: int | None):
         """(kind, division, rank per vehicle, global order) of the order the planner takes
-        for ``division_id``; the newest earlier division's when that one has none."""
+        for ``division_id``; the newest earlier division's when that one has none. An
+        episode with global orders (I&IGN, FCFS, optimal) is ranked by them only, as its
+        planner does; the group orders below them are not in force."""
         if division_id is None:
             return "none", None, {}, []
-        known = sorted(set(self.globals) | set(self.locals))
+        known = sorted(self.globals) if self.globals else sorted(self.locals)
         for d in reversed(known[:bisect.bisect_right(known, division_id)]):
-            if d in self.globals:
+            if self.globals:
                 order = self.globals[d]
                 return "global", d, {v: i + 1 for i, v in enumerate(order)}, order
             members = {tuple(sorted(m)) for m in self.division_groups.get(d, {}).values()}
