@@ -44,5 +44,5 @@ if [[ $run_python -eq 1 ]]; then
   echo "[test] cargo build --release --workspace --bins"
   cargo build --release --workspace --bins -j "$jobs"
   echo "[test] pytest tests/"
-  V2X_BIN_DIR="$ROOT/target/release" python -m pytest tests -q -p no:cacheprovider ${pytest_args[@]+"${pytest_args[@]}"}
+  V2X_BIN_DIR="$ROOT/target/release" python -m pytest tests -q -p no:cacheprovider --durations=15 ${pytest_args[@]+"${pytest_args[@]}"}
 fi

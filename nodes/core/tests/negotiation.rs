@@ -1,6 +1,6 @@
 //! The negotiation protocol through its public API: round counting, renegotiation with
-//! the violations stated, the fallback after 20 renegotiations, the deterministic
-//! reasoner's decisions.
+//! the violations stated, the fallback after 20 renegotiations or as soon as a rejected
+//! answer is repeated, the deterministic reasoner's decisions.
 
 use std::sync::Mutex;
 
@@ -65,11 +65,27 @@ fn ids(v: &[&str]) -> Vec<String> {
 }
 
 /// Votes the cyclic a < b < c < a everywhere and resolves with the same cycle; its
-/// global orders always leave a vehicle out.
+/// global orders always leave a vehicle out (the last one). When it `wavers`, every
+/// second answer is wrong another way (no resolution; the first vehicle left out), so
+/// no answer repeats the one before it.
 #[derive(Default)]
 struct Stubborn {
+    wavers: bool,
     resolve_requests: Mutex<Vec<ResolveRequest>>,
     global_requests: Mutex<Vec<GlobalOrderRequest>>,
+}
+
+impl Stubborn {
+    fn wavering() -> Self {
+        Self {
+            wavers: true,
+            ..Self::default()
+        }
+    }
+
+    fn other_way(&self, round: u32) -> bool {
+        self.wavers && round % 2 == 0
+    }
 }
 
 fn cyclic(a: &str, b: &str) -> PairDecision {
@@ -103,8 +119,13 @@ impl Reasoner for Stubborn {
     }
     async fn resolve(&self, req: &ResolveRequest) -> Result<ResolveReply, ReasonerError> {
         self.resolve_requests.lock().unwrap().push(req.clone());
+        let decisions = if self.other_way(req.round) {
+            Vec::new()
+        } else {
+            req.disputed.iter().map(|p| cyclic(&p.a, &p.b)).collect()
+        };
         Ok(ResolveReply {
-            decisions: req.disputed.iter().map(|p| cyclic(&p.a, &p.b)).collect(),
+            decisions,
             reason: String::new(),
         })
     }
@@ -123,7 +144,11 @@ impl Reasoner for Stubborn {
                 })
             })
             .collect();
-        order.pop();
+        if self.other_way(req.round) {
+            order.remove(0);
+        } else {
+            order.pop();
+        }
         Ok(GlobalOrderReply {
             order,
             reason: String::new(),
@@ -132,21 +157,20 @@ impl Reasoner for Stubborn {
 }
 
 #[test]
-fn a_reasoner_that_keeps_answering_with_a_cycle_ends_in_the_fallback() {
+fn a_reasoner_that_keeps_answering_wrongly_ends_in_the_fallback_after_20_renegotiations() {
     let sit = triangle();
-    let r = Stubborn::default();
+    let r = Stubborn::wavering();
     let opts = NegotiationOptions::default();
     let out = block_on(negotiate_group(&r, 0, &ids(&["a", "b", "c"]), &sit, &opts)).unwrap();
     assert!(out.fallback);
     assert_eq!(out.rounds, 21);
     assert_eq!(out.violations.len(), 21);
-    assert!(
-        out.violations
-            .iter()
-            .all(|v| matches!(&v[..], [Violation::Cycle { .. }])),
-        "{:?}",
-        out.violations
-    );
+    for (i, v) in out.violations.iter().enumerate() {
+        match i % 2 {
+            0 => assert!(matches!(&v[..], [Violation::Cycle { .. }]), "{v:?}"),
+            _ => assert!(matches!(&v[..], [Violation::MissingPair { .. }]), "{v:?}"),
+        }
+    }
     // The exact pairs a<b and b<c are kept; c<a would close the cycle and was disputed.
     assert_eq!(out.order, ids(&["a", "b", "c"]));
     assert!(check_order(&ids(&["a", "b", "c"]), &out.order, &[]).is_empty());
@@ -154,15 +178,38 @@ fn a_reasoner_that_keeps_answering_with_a_cycle_ends_in_the_fallback() {
     let reqs = r.resolve_requests.lock().unwrap();
     assert_eq!(reqs.len(), 21);
     assert!(reqs[0].violations.is_empty() && reqs[0].round == 1);
-    assert!(matches!(&reqs[20].violations[..], [Violation::Cycle { .. }]) && reqs[20].round == 21);
+    assert!(
+        matches!(&reqs[20].violations[..], [Violation::MissingPair { .. }]) && reqs[20].round == 21
+    );
     // 3 viewpoints + 1 classification + 21 resolutions.
     assert_eq!(out.reasoner_calls, 25);
 }
 
 #[test]
-fn renegotiation_limit_is_configurable_and_counts_rounds() {
+fn a_repeated_rejected_answer_ends_the_negotiation_in_the_fallback() {
     let sit = triangle();
     let r = Stubborn::default();
+    let opts = NegotiationOptions::default();
+    let out = block_on(negotiate_group(&r, 0, &ids(&["a", "b", "c"]), &sit, &opts)).unwrap();
+    assert_eq!((out.rounds, out.fallback), (2, true));
+    assert_eq!(out.violations.len(), 2);
+    // The second request named the cycle; the answer was the same cycle.
+    let reqs = r.resolve_requests.lock().unwrap();
+    assert!(matches!(&reqs[1].violations[..], [Violation::Cycle { .. }]));
+    assert_eq!(reqs[0].disputed, reqs[1].disputed);
+    // 3 viewpoints + 1 classification + 2 resolutions.
+    assert_eq!(out.reasoner_calls, 6);
+    assert_eq!(out.order, ids(&["a", "b", "c"]));
+
+    let groups = vec![group(0, &["a", "b"]), group(1, &["c"])];
+    let out = block_on(negotiate_global(&r, &groups, &sit, &opts)).unwrap();
+    assert_eq!((out.rounds, out.fallback, out.reasoner_calls), (2, true, 2));
+}
+
+#[test]
+fn renegotiation_limit_is_configurable_and_counts_rounds() {
+    let sit = triangle();
+    let r = Stubborn::wavering();
     let opts = NegotiationOptions {
         max_renegotiations: 3,
         ..NegotiationOptions::default()
@@ -257,7 +304,7 @@ fn global_fallback_keeps_the_groups_and_leaders() {
     let mut sit = triangle();
     sit.leader_follower.push(leads("c", "a"));
     let groups = vec![group(0, &["a", "b"]), group(1, &["c"])];
-    let r = Stubborn::default();
+    let r = Stubborn::wavering();
     let out = block_on(negotiate_global(
         &r,
         &groups,
@@ -266,10 +313,15 @@ fn global_fallback_keeps_the_groups_and_leaders() {
     ))
     .unwrap();
     assert_eq!((out.rounds, out.fallback), (21, true));
-    assert!(out
-        .violations
-        .iter()
-        .all(|v| v.contains(&Violation::Omitted { id: "c".into() })));
+    for (i, v) in out.violations.iter().enumerate() {
+        let left_out = if i % 2 == 0 { "c" } else { "a" };
+        assert!(
+            v.contains(&Violation::Omitted {
+                id: left_out.into()
+            }),
+            "{v:?}"
+        );
+    }
     let order: Vec<&str> = out.order.iter().map(|e| e.id.as_str()).collect();
     assert_eq!(order, vec!["c", "a", "b"]);
 }

@@ -10,7 +10,9 @@
 //!   to the same base URL and model ([`crate::capability`]); `V2X_LLM_JSON_MODE` pins one.
 //!   Extension keywords (`x-...`, see [`crate::grammar`]) are removed from the schema
 //!   before it is sent, unless [`HttpConfig::schema_extensions`] says the server is
-//!   `v2x llm-serve`.
+//!   `v2x llm-serve`; in the `object-schema` form (llama.cpp's family, whose grammar
+//!   converters enforce `enum`) an `x-after` order is first lowered to the `enum` of its
+//!   admissible orders ([`lower_extensions`]).
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -25,7 +27,7 @@ use crate::capability::{
 use crate::chat::{ChatBackend, ChatMessage, ChatReply, ChatRequest, FinishReason, Role, Usage};
 use crate::embedded::DEFAULT_MODEL_NAME;
 use crate::error::{LlmError, LlmResult};
-use crate::grammar::strip_extensions;
+use crate::grammar::{lower_extensions, strip_extensions, MAX_LOWERED_ORDERS};
 use crate::openai::{
     JsonSchemaFormat, ResponseFormat, WireContent, WireMessage, WireRequest, WireResponse,
 };
@@ -274,7 +276,11 @@ impl HttpBackend {
         let schema = req.json_schema.as_ref().map(|s| {
             if self.config.schema_extensions {
                 s.clone()
+            } else if form == SchemaForm::ObjectSchema {
+                lower_extensions(s, MAX_LOWERED_ORDERS)
             } else {
+                // The schema-form servers' converters are not known to take an `enum` of
+                // arrays, and the prompt forms would spell out every order.
                 strip_extensions(s)
             }
         });
@@ -757,5 +763,26 @@ mod tests {
         let p = wire(SchemaForm::Prompt);
         assert!(p.get("response_format").is_none());
         assert!(in_prompt(&p));
+    }
+
+    /// llama-cpp-python takes `json_object` + `schema` and enforces `enum`: a global
+    /// order's precedences reach it as the enum of the admissible orders; the other forms
+    /// only lose the extension.
+    #[test]
+    fn object_schema_form_gets_the_precedences_as_an_enum() {
+        let b = HttpBackend::new(HttpConfig::new("http://127.0.0.1:1/v1", "m")).unwrap();
+        let order = serde_json::json!({"type": "array", "items": {"enum": ["a", "b", "c"]},
+            "minItems": 3, "maxItems": 3, "uniqueItems": true, "x-after": {"a": ["c"]}});
+        let schema = serde_json::json!({"type": "object", "properties": {"order": order}, "required": ["order"]});
+        let req = ChatRequest::new(vec![ChatMessage::user("q")]).with_schema("order", schema);
+        let wire = |form| serde_json::to_value(b.body(&req, form)).unwrap();
+        assert_eq!(
+            wire(SchemaForm::ObjectSchema)["response_format"]["schema"]["properties"]["order"],
+            serde_json::json!({"enum": [["b", "c", "a"], ["c", "a", "b"], ["c", "b", "a"]]})
+        );
+        let s = wire(SchemaForm::Schema);
+        let sent = &s["response_format"]["json_schema"]["schema"]["properties"]["order"];
+        assert!(sent.get("x-after").is_none() && sent.get("enum").is_none());
+        assert_eq!(sent["uniqueItems"], true);
     }
 }

@@ -119,7 +119,10 @@ pub async fn negotiate_global(
             reasoner_calls: 0,
         });
     }
+    let mut rounds = 0;
+    let mut rejected: Option<Vec<GlobalEntry>> = None;
     for round in 1..=1 + opts.max_renegotiations {
+        rounds = round;
         let req = GlobalOrderRequest {
             groups: groups.to_vec(),
             situation: sit.clone(),
@@ -144,6 +147,11 @@ pub async fn negotiate_global(
                     });
                 }
                 history.push(v);
+                if rejected.as_ref() == Some(&reply.order) {
+                    // The same rejected order again, its violations named: stuck.
+                    break;
+                }
+                rejected = Some(reply.order);
             }
             Err(e) => {
                 errors.push(format!("global order, round {round}: {e}"));
@@ -172,7 +180,7 @@ pub async fn negotiate_global(
     }
     Ok(InterOutcome {
         order,
-        rounds: 1 + opts.max_renegotiations,
+        rounds,
         fallback: true,
         waived,
         violations: history,

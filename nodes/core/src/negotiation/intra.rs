@@ -151,7 +151,8 @@ pub async fn negotiate_group(
 ///    classed `basic` and resolved with the rest;
 /// 3. the other pairs go to divergence resolution; its answer is checked
 ///    ([`check_decisions`]) and, on violations, asked again with the violations stated,
-///    up to `max_renegotiations` times; then the fallback order is used;
+///    up to `max_renegotiations` times (fewer if an answer repeats the rejected one
+///    before it); then the fallback order is used;
 /// 4. the order is the topological order of the decisions and physical precedences,
 ///    ties by free-flow arrival time, then id.
 ///
@@ -272,7 +273,10 @@ pub async fn conclude(
 
     let mut history: Vec<Vec<Violation>> = Vec::new();
     let mut settled: Option<(u32, Vec<PairDecision>)> = None;
+    let mut rounds = 0;
+    let mut rejected: Option<Vec<PairDecision>> = None;
     for round in 1..=1 + opts.max_renegotiations {
+        rounds = round;
         let decisions = if disputed.is_empty() {
             Vec::new()
         } else {
@@ -308,12 +312,19 @@ pub async fn conclude(
                 settled = Some((round, all));
                 break;
             }
-            Err(v) => history.push(v),
+            Err(v) => {
+                history.push(v);
+                if rejected.as_ref() == Some(&decisions) {
+                    // The same rejected answer again, its violations named: stuck.
+                    break;
+                }
+                rejected = Some(decisions);
+            }
         }
     }
     let (rounds, fallback, decisions) = match settled {
         Some((r, all)) => (r, false, all),
-        None => (1 + opts.max_renegotiations, true, agreed.clone()),
+        None => (rounds, true, agreed.clone()),
     };
     let order =
         ordered_topologically(members, &edges(&decisions, &required), &key).ok_or_else(|| {

@@ -10,6 +10,11 @@
 //! 21 rounds. A lone vehicle needs no negotiation: 0 rounds. The inter-group
 //! negotiation counts the same way; with a single group it is not needed (0 rounds).
 //!
+//! A reasoner that gives the same rejected answer twice in a row, although the second
+//! request named its violations, is stuck (a model at temperature 0 asked the same thing
+//! again answers the same): the negotiation ends there, after the rounds made, as if
+//! the limit had been reached. The cap of 20 is a limit, not a quota.
+//!
 //! # Fallback
 //! When the limit is reached, the result is the **fallback order**: the topological order
 //! of the decisions that are known to be sound (the exact-consensus pairs within a group;

@@ -15,8 +15,10 @@
 //!   without `maxItems` at most [`DEFAULT_MAX_ITEMS`] items are generated;
 //! - extension `"x-after": {"b": ["a", ...], ...}` on such a unique array of string enums:
 //!   an item may only follow all of its listed predecessors (a precedence order; it must
-//!   be acyclic). [`strip_extensions`] removes `x-` keywords before a schema goes to a
-//!   server that does not know them; [`Grammar::validate`] still checks them;
+//!   be acyclic). For a server that does not know them, [`strip_extensions`] removes `x-`
+//!   keywords and [`lower_extensions`] first turns an `x-after` permutation into the `enum`
+//!   of its admissible orders (up to [`MAX_LOWERED_ORDERS`]); [`Grammar::validate`] still
+//!   checks them;
 //! - `{"type":"string","minLength":a,"maxLength":b}` (no `pattern`/`format`; without
 //!   `maxLength` at most [`DEFAULT_MAX_STRING`] characters are generated);
 //! - `{"type":"integer","minimum":a,"maximum":b}` (a range of at most 1024 values is
@@ -32,9 +34,11 @@
 //! `\" \\ \/ \b \f \n \r \t` and must be valid UTF-8.
 //!
 //! One job per file: `schema` compiles a schema into the representation in `compiled`,
-//! which `matcher` walks byte by byte and `validate` checks parsed values against.
+//! which `matcher` walks byte by byte and `validate` checks parsed values against;
+//! `lower` rewrites schemas for servers without the extensions.
 
 mod compiled;
+mod lower;
 mod matcher;
 mod schema;
 mod validate;
@@ -43,5 +47,6 @@ mod validate;
 mod tests;
 
 pub use compiled::Grammar;
+pub use lower::{lower_extensions, strip_extensions, MAX_LOWERED_ORDERS};
 pub use matcher::Matcher;
-pub use schema::{strip_extensions, ANY_MAX_DEPTH, DEFAULT_MAX_ITEMS, DEFAULT_MAX_STRING};
+pub use schema::{ANY_MAX_DEPTH, DEFAULT_MAX_ITEMS, DEFAULT_MAX_STRING};

@@ -393,20 +393,6 @@ impl Grammar {
     }
 }
 
-/// A copy of `schema` without the `x-` extension keywords (for remote servers).
-pub fn strip_extensions(schema: &Value) -> Value {
-    match schema {
-        Value::Object(o) => Value::Object(
-            o.iter()
-                .filter(|(k, _)| !k.starts_with("x-"))
-                .map(|(k, v)| (k.clone(), strip_extensions(v)))
-                .collect(),
-        ),
-        Value::Array(a) => Value::Array(a.iter().map(strip_extensions).collect()),
-        other => other.clone(),
-    }
-}
-
 fn get_u32(obj: &serde_json::Map<String, Value>, key: &str, path: &str) -> LlmResult<Option<u32>> {
     obj.get(key)
         .map(|v| {

@@ -175,8 +175,6 @@ fn x_after_orders_the_permutation() {
         .unwrap_err()
         .to_string()
         .contains("veh9"));
-    let stripped = strip_extensions(&json!({"a": {"x-after": {}, "b": [{"x-y": 1, "c": 2}]}}));
-    assert_eq!(stripped, json!({"a": {"b": [{"c": 2}]}}));
 }
 
 #[test]

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// The model file, or `None` (with the reason on stderr) when the model tests cannot run
 /// here: the file is absent, or this is an unoptimised build, where candle is far too slow
@@ -62,16 +62,27 @@ pub async fn start_llm_serve() -> Option<(Server, String)> {
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
-    let server = Server(child);
+    let mut server = Server(child);
     let base = format!("http://127.0.0.1:{port}");
-    for _ in 0..100 {
+    // Ready when /health answers, which follows the model load: seconds when the machine
+    // is idle, much longer when other builds share its cores. The bound only catches a
+    // server that hangs; one that dies is reported at once.
+    let start = Instant::now();
+    while start.elapsed() < STARTUP_BOUND {
         if reqwest::get(format!("{base}/health"))
             .await
             .is_ok_and(|r| r.status().is_success())
         {
             return Some((server, format!("{base}/v1")));
         }
+        if let Some(status) = server.0.try_wait().unwrap() {
+            panic!("v2x-llm-serve exited before it was ready: {status}");
+        }
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
-    panic!("v2x-llm-serve did not come up on port {port}");
+    panic!("v2x-llm-serve did not answer /health on port {port} within {STARTUP_BOUND:?}");
 }
+
+/// Longest wait for `v2x-llm-serve` to load its model and answer.
+#[allow(dead_code)]
+const STARTUP_BOUND: Duration = Duration::from_secs(180);
