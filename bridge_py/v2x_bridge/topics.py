@@ -22,6 +22,8 @@ ACCELERATION_COMMANDS = "/v2x/acceleration_commands"
 """v2x_msgs/AccelerationCommandArray from the action planner, answering a step."""
 EPISODE_STATUS = "/v2x/episode_status"
 """v2x_msgs/EpisodeStatus, every step; the last one has done = true."""
+DIAGNOSTICS = "/diagnostics"
+"""diagnostic_msgs/DiagnosticArray, once a second: the bridge's health (docs/NODES.md)."""
 
 NODE_NAME = "sim_bridge"
 
@@ -44,6 +46,7 @@ QOS: dict[str, QosSpec] = {
     VEHICLE_STATES: QosSpec(reliable=True, depth=10, transient_local=True),
     ACCELERATION_COMMANDS: QosSpec(reliable=True, depth=10, transient_local=False),
     EPISODE_STATUS: QosSpec(reliable=True, depth=10, transient_local=False),
+    DIAGNOSTICS: QosSpec(reliable=True, depth=10, transient_local=False),
 }
 
 

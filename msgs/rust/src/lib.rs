@@ -6,7 +6,8 @@
 //! [`Message`](ros2_client::Message), its ROS name and its full definition text in
 //! rosbag2's format (for recording). [`to_cdr`] and [`from_cdr`] convert to and from the
 //! bytes that go over DDS and into bags. Modules: [`msg`] (v2x_msgs), [`std_msgs`],
-//! [`builtin_interfaces`], [`geometry_msgs`], [`rosgraph_msgs`], [`rcl_interfaces`].
+//! [`builtin_interfaces`], [`geometry_msgs`], [`rosgraph_msgs`], [`rcl_interfaces`],
+//! [`visualization_msgs`], [`diagnostic_msgs`] (and [`sensor_msgs`], which markers need).
 //!
 //! ```
 //! use v2x_msgs::{from_cdr, msg::VehicleState, to_cdr, RosMessage};

@@ -10,11 +10,13 @@ use std::time::Duration;
 
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::QosProfile;
+use v2x_msgs::diagnostic_msgs::DiagnosticArray;
 use v2x_msgs::msg::{
     AccelerationCommandArray, EpisodeStatus, GroupAssignment, IntersectionMap, NegotiationRecord,
     PassOrder, PassOrderViewpoint, ReasonerExchange, VehicleStateArray,
 };
 use v2x_msgs::rosgraph_msgs::Clock;
+use v2x_msgs::visualization_msgs::MarkerArray;
 use v2x_msgs::RosMessage;
 
 /// A topic: its name (absolute, or relative to the node's namespace), its message type
@@ -145,6 +147,16 @@ pub const PASS_ORDER: Topic<PassOrder> = Topic::new("/v2x/pass_order", LATCHED_Q
 pub const ACCELERATION_COMMANDS: Topic<AccelerationCommandArray> =
     Topic::new("/v2x/acceleration_commands", STREAM_QOS);
 
+/// graph_visualizer -> Foxglove, RViz, recorder: the scene as markers in the `map` frame
+/// (vehicles by group with id and rank, conflict points, lanes, the RSU's order), one
+/// array per states message.
+pub const MARKERS: Topic<MarkerArray> = Topic::new("/v2x/markers", STREAM_QOS);
+
+/// Every node -> operators' tools, recorder: each node's health (input ages, deadline
+/// misses, rejected input, reasoner errors), once a second. The ROS-wide name, as
+/// Autoware's and CARMA's nodes use.
+pub const DIAGNOSTICS: Topic<DiagnosticArray> = Topic::new("/diagnostics", STREAM_QOS);
+
 /// One row per topic of the graph, for documentation checks and tools.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TopicInfo {
@@ -180,6 +192,8 @@ pub fn all() -> Vec<TopicInfo> {
         (&REASONER_EXCHANGES).into(),
         (&PASS_ORDER).into(),
         (&ACCELERATION_COMMANDS).into(),
+        (&MARKERS).into(),
+        (&DIAGNOSTICS).into(),
     ]
 }
 
