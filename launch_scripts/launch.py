@@ -1,5 +1,5 @@
 """Runs one episode of the whole v2x graph: group_divider, one vehicle_agent per vehicle,
-rsu_negotiator, action_planner and the highway-env bridge (lock-step, or --sync realtime), on one ROS
+rsu_negotiator, action_planner, graph_visualizer and the highway-env bridge (lock-step, or --sync realtime), on one ROS
 domain (the processes and their arguments as `v2x graph` composes them, the same
 composition `v2x experiment` starts), and stops every process it started when the episode ends, on Ctrl-C / SIGTERM,
 or when a node dies (every child also gets SIGTERM if this launcher is killed).
@@ -74,7 +74,7 @@ class GraphSpec:
     def validate(self) -> None:
         if not 0 <= self.domain_id <= 232:
             raise ValueError("--domain-id must be in 0..232")
-        binaries = ["v2x", "group_divider", "vehicle_agent", "rsu_negotiator", "action_planner"]
+        binaries = ["v2x", "group_divider", "vehicle_agent", "rsu_negotiator", "action_planner", "graph_visualizer"]
         if self.bag is not None:
             binaries.append("recorder")
             if self.bag.exists():

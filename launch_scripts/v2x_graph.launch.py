@@ -1,5 +1,6 @@
 """ros2 launch file for the v2x graph: group_divider, one vehicle_agent per vehicle,
-rsu_negotiator and action_planner (the Rust executables of nodes/graph), and optionally
+rsu_negotiator, action_planner and graph_visualizer (the Rust executables of nodes/graph,
+the last one drawing /v2x/markers for Foxglove or RViz), and optionally
 the highway-env bridge. For users with a full ROS 2 Jazzy install (the `launch`
 package); without one, use launch_scripts/launch.sh.
 

@@ -23,13 +23,14 @@ def test_v2x_graph_composes_the_modes(bin_dir):
     names = lambda plan: [p["name"] for p in plan]
     iign = v2x_graph(bin_dir, "--vehicles", "2", "--mode", "iign", "--dt-safe", "2")
     assert names(iign) == ["group_divider", "vehicle_agent_cav0", "vehicle_agent_cav1", "rsu_negotiator",
-                           "action_planner", "bridge"]
+                           "action_planner", "graph_visualizer", "bridge"]
     divider, agent = iign[0], iign[1]
     assert divider["args"] == [], "the divider takes no decision options"
     assert agent["args"][:4] == ["--mode", "iign", "--dt-safe", "2"]
-    assert iign[-1]["args"][:2] == ["--expect-subscribers", "5"]
+    assert iign[-2]["args"] == [], "the visualizer takes no options"
+    assert iign[-1]["args"][:2] == ["--expect-subscribers", "6"]
     assert names(v2x_graph(bin_dir, "--vehicles", "3", "--mode", "fcfs")) == [
-        "group_divider", "rsu_negotiator", "action_planner", "bridge"]
+        "group_divider", "rsu_negotiator", "action_planner", "graph_visualizer", "bridge"]
     assert names(v2x_graph(bin_dir, "--vehicles", "3", "--mode", "idm")) == ["bridge"]
     bad = subprocess.run([str(bin_dir / "v2x"), "graph", "--vehicles", "2", "--mode", "fast"],
                          capture_output=True, text=True)

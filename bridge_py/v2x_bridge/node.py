@@ -35,6 +35,7 @@ from typing import Literal
 from . import topics
 from . import failsafe
 from .commands import CommandBuffer
+from .health import Counters, Health, diagnostics_msg
 from .sim import CavIntersectionEnv, SimConfig, SimError
 
 log = logging.getLogger("v2x_bridge")
@@ -91,6 +92,7 @@ class Bridge:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
+        from diagnostic_msgs.msg import DiagnosticArray
         from rosgraph_msgs.msg import Clock
         from v2x_msgs.msg import AccelerationCommandArray, EpisodeStatus, IntersectionMap, VehicleStateArray
 
@@ -114,6 +116,7 @@ class Bridge:
         self.states_wall: dict[int, float] = {}  # step -> wall time its states went out
         self.latency_wall: list[float] = []  # states out -> first command array in [s wall]
         self.discovery: dict = {}  # what the bridge saw of the graph before step 0
+        self.health = Health(cav=sim_cfg.mode != "idm")
 
         self._rclpy = rclpy
         self.context = rclpy.Context()
@@ -135,12 +138,17 @@ class Bridge:
         self.sub_cmd = self.node.create_subscription(
             AccelerationCommandArray, topics.ACCELERATION_COMMANDS, self._on_commands,
             q(topics.ACCELERATION_COMMANDS))
+        self.pub_diagnostics = self.node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                                          q(topics.DIAGNOSTICS))
+        # Wall time, as the Rust nodes; it fires while the bridge spins (every wait).
+        self.node.create_timer(1.0, self._publish_diagnostics)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
     # --- callbacks ---------------------------------------------------------------------
     def _on_commands(self, msg) -> None:
         self.messages_in += 1
+        self.health.commands_arrived(time.monotonic())
         if self.cfg.mode == "idm":
             self.buffer.ignored["idm_mode"] += len(msg.commands)
             return
@@ -148,6 +156,16 @@ class Bridge:
         step, stamp, valid_until, cmds = self.convert.commands_of(msg)
         for problem in self.buffer.offer(step, stamp, valid_until, cmds, self.env.driving_ids()):
             self.logger.warning(f"ignored: {problem}")
+
+    def _publish_diagnostics(self) -> None:
+        b = self.buffer
+        counters = Counters(
+            deadline_misses=self.timeouts if self.opts.sync == "lockstep" else b.missed_steps,
+            rejected=sum(n for reason, n in b.ignored.items() if reason != "idm_mode"),
+            mrm_vehicle_steps=b.mrm_steps, command_messages=self.messages_in)
+        statuses = self.health.report(time.monotonic(), counters)
+        name = self.node.get_fully_qualified_name()
+        self.pub_diagnostics.publish(diagnostics_msg(self.convert.stamp(self.env.time), name, statuses))
 
     def _note_latency(self, step: int) -> None:
         """Wall time from publishing a step's states to the first commands answering it."""
@@ -217,6 +235,7 @@ class Bridge:
         self.pub_clock.publish(c.clock_msg(t))
         self.pub_states.publish(c.states_msg(env.vehicle_states(), env.policy_steps, t))
         self.states_wall[env.policy_steps] = time.monotonic()
+        self.health.step_published(time.monotonic())
         self.pub_status.publish(c.status_msg(env.policy_steps, t, self.cfg.seed, env.crashed_ids(),
                                              env.cleared, reason))
 

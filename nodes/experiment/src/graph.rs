@@ -252,6 +252,8 @@ impl GraphConfig {
                 SyncMode::Realtime => strings(["--anytime"]),
             };
             out.push(self.node("action_planner", "action_planner", Some(mode), &anytime));
+            // Draws what the others decided (/v2x/markers); decides nothing.
+            out.push(self.node("graph_visualizer", "graph_visualizer", None, &[]));
         }
         // Every node subscribes to the states: the bridge starts once all of them have
         // matched, so a node that never came up fails the episode at once.
@@ -324,6 +326,7 @@ mod tests {
                 "vehicle_agent_cav2",
                 "rsu_negotiator",
                 "action_planner",
+                "graph_visualizer",
                 "bridge"
             ]
         );
@@ -333,11 +336,12 @@ mod tests {
             p[0].args.is_empty(),
             "the divider takes no decision options"
         );
-        assert!(p[6].args.windows(2).any(|w| w == ["--domain-id", "42"]));
-        assert!(p[6]
+        assert!(p[6].args.is_empty(), "the visualizer takes no options");
+        assert!(p[7].args.windows(2).any(|w| w == ["--domain-id", "42"]));
+        assert!(p[7]
             .args
             .windows(2)
-            .any(|w| w == ["--expect-subscribers", "6"]));
+            .any(|w| w == ["--expect-subscribers", "7"]));
     }
 
     #[test]

@@ -137,7 +137,7 @@ impl VehicleAgent {
         let vp = match viewpoint_from_msg(m) {
             Ok(vp) => vp,
             Err(e) => {
-                out.warn(format!("viewpoint ignored: {e}"));
+                out.rejected(format!("viewpoint ignored: {e}"));
                 return out;
             }
         };
@@ -169,14 +169,14 @@ impl VehicleAgent {
             return;
         };
         let Some(group) = division.group(vp.group_id) else {
-            out.warn(format!(
+            out.rejected(format!(
                 "viewpoint of {:?} ignored: division {} has no group {}",
                 vp.vehicle, vp.division_id, vp.group_id
             ));
             return;
         };
         if !group.members.contains(&vp.vehicle) {
-            out.warn(format!(
+            out.rejected(format!(
                 "viewpoint of {:?} ignored: not a member of group {} of division {}",
                 vp.vehicle, vp.group_id, vp.division_id
             ));
@@ -190,7 +190,7 @@ impl VehicleAgent {
             return;
         };
         if vp.round != 1 {
-            out.warn(format!(
+            out.rejected(format!(
                 "viewpoint of {:?} for round {} ignored: viewpoints are given in round 1",
                 vp.vehicle, vp.round
             ));
@@ -198,7 +198,7 @@ impl VehicleAgent {
         }
         match c.viewpoints.get(&vp.vehicle) {
             Some(known) if *known == vp.reply => {}
-            Some(_) => out.warn(format!(
+            Some(_) => out.rejected(format!(
                 "second, different viewpoint of {:?} for division {} ignored",
                 vp.vehicle, vp.division_id
             )),
@@ -397,7 +397,7 @@ impl VehicleAgent {
             .filter(|m| c.expects && !c.viewpoints.contains_key(*m))
             .collect();
         if !missing.is_empty() {
-            out.warn(format!(
+            out.missed(format!(
                 "division {} group {}: no viewpoint from {missing:?} within {:?}; they abstain",
                 c.division_id, c.group.id, self.opts.viewpoint_timeout
             ));

@@ -86,7 +86,7 @@ impl<T> DivisionFeed<T> {
                 self.resolve(out)
             }
             Err(e) => {
-                out.warn(format!("division {} ignored: {e}", m.division_id));
+                out.rejected(format!("division {} ignored: {e}", m.division_id));
                 None
             }
         }

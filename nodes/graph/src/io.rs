@@ -10,6 +10,9 @@ use v2x_msgs::msg::{
     self, AccelerationCommandArray, GroupAssignment, NegotiationRecord, PassOrder,
     PassOrderViewpoint, ReasonerExchange,
 };
+use v2x_msgs::visualization_msgs::MarkerArray;
+
+use crate::health::Status;
 
 /// A topic a node can subscribe to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -63,6 +66,8 @@ pub enum Output {
     PassOrder,
     /// `/v2x/acceleration_commands`: [`Outputs::commands`].
     Commands,
+    /// `/v2x/markers`: [`Outputs::markers`].
+    Markers,
 }
 
 /// A node's logic: what it takes and gives, and how it handles each message.
@@ -78,6 +83,22 @@ pub trait Logic: Send {
     async fn handle(&mut self, event: Event, now: Instant) -> Outputs;
     /// Checks timeouts at `now` (called every few tens of milliseconds).
     async fn tick(&mut self, now: Instant) -> Outputs;
+    /// What this logic alone knows of its health at `now`, beside what the DDS loop
+    /// measures for every node (input ages, [`Incident`]s, negotiation latency); published
+    /// on `/diagnostics` once a second. None by default.
+    fn diagnostics(&self, _now: Instant) -> Vec<Status> {
+        Vec::new()
+    }
+}
+
+/// Something that went wrong while handling an event, counted on `/diagnostics`
+/// (the line that explains it goes to the log).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Incident {
+    /// A message was refused (invalid, stale, of an unknown vehicle).
+    Rejected,
+    /// A deadline passed: a timeout decided instead of the messages waited for.
+    DeadlineMiss,
 }
 
 /// How loud a log line is.
@@ -108,6 +129,10 @@ pub struct Outputs {
     pub exchanges: Vec<ReasonerExchange>,
     /// Commands.
     pub commands: Vec<AccelerationCommandArray>,
+    /// Scene markers.
+    pub markers: Vec<MarkerArray>,
+    /// What went wrong, for `/diagnostics`.
+    pub incidents: Vec<Incident>,
     /// Lines to log.
     pub log: Vec<(Level, String)>,
 }
@@ -121,6 +146,18 @@ impl Outputs {
     /// Adds a warning.
     pub fn warn(&mut self, line: impl Into<String>) {
         self.note(Level::Warn, line);
+    }
+
+    /// Adds a warning about a refused message, counted as [`Incident::Rejected`].
+    pub fn rejected(&mut self, line: impl Into<String>) {
+        self.incidents.push(Incident::Rejected);
+        self.warn(line);
+    }
+
+    /// Adds a warning about a missed deadline, counted as [`Incident::DeadlineMiss`].
+    pub fn missed(&mut self, line: impl Into<String>) {
+        self.incidents.push(Incident::DeadlineMiss);
+        self.warn(line);
     }
 
     /// The warnings, for tests and summaries.
@@ -141,6 +178,8 @@ impl Outputs {
         self.records.extend(other.records);
         self.exchanges.extend(other.exchanges);
         self.commands.extend(other.commands);
+        self.markers.extend(other.markers);
+        self.incidents.extend(other.incidents);
         self.log.extend(other.log);
     }
 }

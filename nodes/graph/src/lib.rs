@@ -1,4 +1,4 @@
-//! The four nodes of the v2x graph, as thin shells over `v2x-core`:
+//! The five nodes of the v2x graph, as thin shells over `v2x-core`:
 //!
 //! | executable | logic | subscribes | publishes |
 //! | --- | --- | --- | --- |
@@ -6,6 +6,9 @@
 //! | `vehicle_agent` (one per vehicle) | [`agent::VehicleAgent`] | map, states, groups, viewpoints | viewpoints, local orders, records |
 //! | `rsu_negotiator` | [`rsu::Rsu`] | map, states, groups, local orders | pass order, records |
 //! | `action_planner` | [`planner::ActionPlanner`] | map, states, groups, local orders, pass order | commands |
+//! | `graph_visualizer` | [`visualizer::Visualizer`] | map, states, groups, local orders, pass order | markers |
+//!
+//! Every node also publishes its health on `/diagnostics` once a second ([`health`]).
 //!
 //! Each logic struct is plain code driven by messages and a clock passed in, so unit
 //! tests run it without DDS; it declares its topics and handles its messages through
@@ -22,13 +25,16 @@ pub mod convert;
 pub mod divider;
 pub mod error;
 pub mod feed;
+pub mod health;
 pub mod io;
+pub mod markers;
 pub mod options;
 pub mod planner;
 pub mod reasoner;
 pub mod rsu;
 pub mod run;
 pub mod transcript;
+pub mod visualizer;
 pub mod world;
 
 #[cfg(test)]

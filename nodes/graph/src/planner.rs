@@ -34,6 +34,7 @@ use v2x_msgs::msg;
 use crate::convert::{
     commands_msg, division_from_msg, order_from_msg, Division, OrderIn, OrderSource,
 };
+use crate::health::{HealthLevel, Status};
 use crate::io::{Event, Input, Level, Logic, Output, Outputs};
 use crate::world::{Frame, World, FRAMES_KEPT};
 
@@ -176,7 +177,7 @@ impl ActionPlanner {
     fn set_pending(&mut self, frame: Arc<Frame>, now: Instant, out: &mut Outputs) {
         let since = match self.pending.take() {
             Some(old) => {
-                out.warn(format!(
+                out.missed(format!(
                     "states of step {} came before step {} was answered; answering the newer",
                     frame.step, old.frame.step
                 ));
@@ -197,7 +198,7 @@ impl ActionPlanner {
                 self.divisions.insert(d.step, d);
                 self.try_answer(now, false, &mut out);
             }
-            Err(e) => out.warn(format!("division {} ignored: {e}", m.division_id)),
+            Err(e) => out.rejected(format!("division {} ignored: {e}", m.division_id)),
         }
         out
     }
@@ -211,7 +212,7 @@ impl ActionPlanner {
                 self.prune_orders();
                 self.try_answer(now, false, &mut out);
             }
-            Err(e) => out.warn(format!("pass order ignored: {e}")),
+            Err(e) => out.rejected(format!("pass order ignored: {e}")),
         }
         out
     }
@@ -225,7 +226,7 @@ impl ActionPlanner {
                 self.prune_orders();
                 self.try_answer(now, false, &mut out);
             }
-            Err(e) => out.warn(format!("local order ignored: {e}")),
+            Err(e) => out.rejected(format!("local order ignored: {e}")),
         }
         out
     }
@@ -317,7 +318,7 @@ impl ActionPlanner {
                         format!("the orders of division {} are incomplete", d.division_id)
                     }
                 };
-                out.warn(format!(
+                out.missed(format!(
                     "step {}: {what} after {:?}; keeping the previous orders until they come",
                     frame.step, self.opts.order_timeout
                 ));
@@ -561,6 +562,39 @@ impl Logic for ActionPlanner {
     async fn tick(&mut self, now: Instant) -> Outputs {
         self.on_tick(now)
     }
+
+    /// `commands`: the last step answered and the step waiting for its orders; WARN
+    /// once a step has waited half the order timeout (the timeout itself is a missed
+    /// deadline).
+    fn diagnostics(&self, now: Instant) -> Vec<Status> {
+        let mut findings = Vec::new();
+        let mut values = vec![(
+            "last step answered".to_string(),
+            self.last_answered
+                .map_or_else(|| "none".into(), |s| s.to_string()),
+        )];
+        if let Some(p) = &self.pending {
+            let waited = now.duration_since(p.since);
+            values.push(("waiting step".into(), p.frame.step.to_string()));
+            values.push(("waiting [s]".into(), format!("{:.3}", waited.as_secs_f64())));
+            if waited > self.opts.order_timeout / 2 {
+                findings.push((
+                    HealthLevel::Warn,
+                    format!(
+                        "step {} waiting {:.1} s for its orders",
+                        p.frame.step,
+                        waited.as_secs_f64()
+                    ),
+                ));
+            }
+        }
+        vec![Status::assess(
+            "commands",
+            findings,
+            "answering every step",
+            values,
+        )]
+    }
 }
 
 /// The division's members that drive at `frame`, sorted.
@@ -645,9 +679,8 @@ mod tests {
         assert!(out.warnings().is_empty(), "{:?}", out.warnings());
     }
 
-    #[test]
-    fn lock_step_waits_for_the_orders() {
-        let now = Instant::now();
+    /// A planner holding step 0 of one vehicle, whose division 1 has no order yet.
+    fn planner_waiting(now: Instant) -> ActionPlanner {
         let mut p = ActionPlanner::new(PlannerNodeOptions::default());
         let cars = [Car::new("a", 0, "straight", 20.0)];
         p.on_map(&map_msg(), now);
@@ -657,6 +690,13 @@ mod tests {
             now,
         );
         assert!(p.on_states(&states, now).commands.is_empty());
+        p
+    }
+
+    #[test]
+    fn lock_step_waits_for_the_orders() {
+        let now = Instant::now();
+        let mut p = planner_waiting(now);
         let order = order_msg(
             Time::default(),
             1,
@@ -665,5 +705,24 @@ mod tests {
             "",
         );
         assert_eq!(p.on_pass_order(&order, now).commands.len(), 1);
+    }
+
+    #[test]
+    fn a_step_waiting_half_the_order_timeout_is_a_warning_and_the_timeout_a_miss() {
+        let now = Instant::now();
+        let opts = PlannerNodeOptions::default();
+        let mut p = planner_waiting(now);
+        let status = |p: &ActionPlanner, at| p.diagnostics(at).remove(0);
+        assert_eq!(status(&p, now).level, HealthLevel::Ok);
+        let late = status(&p, now + opts.order_timeout / 2 + Duration::from_millis(1));
+        assert_eq!(late.level, HealthLevel::Warn);
+        assert_eq!(late.component, "commands");
+        assert!(late.message.contains("step 0 waiting"), "{}", late.message);
+        let out = p.on_tick(now + opts.order_timeout);
+        assert_eq!(out.commands.len(), 1);
+        assert_eq!(out.incidents, [crate::io::Incident::DeadlineMiss]);
+        let answered = status(&p, now + opts.order_timeout);
+        assert_eq!(answered.level, HealthLevel::Ok);
+        assert_eq!(answered.values[0].1, "0");
     }
 }

@@ -110,7 +110,7 @@ impl Rsu {
         let order = match order_from_msg(m) {
             Ok(o) => o,
             Err(e) => {
-                out.warn(format!("local order ignored: {e}"));
+                out.rejected(format!("local order ignored: {e}"));
                 return out;
             }
         };
@@ -149,7 +149,7 @@ impl Rsu {
                 order.entries.iter().all(|(_, gid)| *gid == g.id) && ids == g.members
             });
         let Some(group_id) = group.map(|g| g.id) else {
-            out.warn(format!(
+            out.rejected(format!(
                 "local order {:?} for division {} ignored: it is not one group's members",
                 order.ids(),
                 order.division_id
@@ -264,7 +264,7 @@ impl Rsu {
             .collect();
         if !missing.is_empty() {
             fallback = true;
-            out.warn(format!(
+            out.missed(format!(
                 "division {}: no local order from group(s) {missing:?} within {:?}; their members go first come, first served",
                 d.division_id, self.opts.order_timeout
             ));

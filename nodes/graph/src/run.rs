@@ -1,19 +1,24 @@
 //! The DDS loop every node shares, and the only code here that knows DDS: the
 //! subscriptions a node's [`Logic`] declares feeding one event queue, its [`Outputs`]
-//! published and logged, a tick for timeouts, and a clean shutdown on SIGINT/SIGTERM.
+//! published and logged, a tick for timeouts, the node's [`Health`] on `/diagnostics`
+//! once a second, and a clean shutdown on SIGINT/SIGTERM.
 
 use std::time::{Duration, Instant};
 
 use clap::{Args, ValueEnum};
 use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
+use v2x_msgs::builtin_interfaces::Time;
 use v2x_msgs::msg;
+use v2x_msgs::visualization_msgs::MarkerArray;
 use v2x_msgs::RosMessage;
 use v2x_ros::ros2_client::qos::History;
 use v2x_ros::{
     topics, Logger, RosError, Shutdown, Topic, TypedPublisher, TypedSubscription, V2xNode,
 };
 
+use crate::convert::diagnostics_msg;
+use crate::health::Health;
 use crate::io::{Event, Input, Level, Logic, Output, Outputs};
 
 /// Reader history of every subscription: deep enough that a burst (one order per
@@ -22,6 +27,9 @@ const READER_DEPTH: usize = 256;
 
 /// How often the timeouts are checked.
 const TICK: Duration = Duration::from_millis(20);
+
+/// How often `/diagnostics` is published (the rate operators' tools expect).
+const DIAGNOSTICS_PERIOD: Duration = Duration::from_secs(1);
 
 /// How long closing the node may take before the process exits anyway.
 const SHUTDOWN_GRACE: Duration = Duration::from_secs(2);
@@ -116,6 +124,7 @@ struct Publishers {
     records: Option<TypedPublisher<msg::NegotiationRecord>>,
     exchanges: Option<TypedPublisher<msg::ReasonerExchange>>,
     commands: Option<TypedPublisher<msg::AccelerationCommandArray>>,
+    markers: Option<TypedPublisher<MarkerArray>>,
 }
 
 fn send<M: RosMessage>(publisher: &Option<TypedPublisher<M>>, msgs: Vec<M>, logger: &Logger) {
@@ -155,6 +164,7 @@ impl Publishers {
                 Output::Commands => {
                     p.commands = Some(node.publisher(&topics::ACCELERATION_COMMANDS)?)
                 }
+                Output::Markers => p.markers = Some(node.publisher(&topics::MARKERS)?),
             }
         }
         Ok(p)
@@ -178,6 +188,7 @@ impl Publishers {
         send(&self.local_orders, out.local_orders, logger);
         send(&self.pass_order, out.pass_orders, logger);
         send(&self.commands, out.commands, logger);
+        send(&self.markers, out.markers, logger);
     }
 }
 
@@ -230,7 +241,12 @@ pub async fn run_node<L: Logic>(
     }
     drop(tx);
     let publishers = Publishers::new(&mut node, L::OUTPUTS)?;
+    let diagnostics = node.publisher(&topics::DIAGNOSTICS)?;
     node.start_spinner()?;
+    let name = node.fully_qualified_name();
+    let mut health = Health::new(L::INPUTS, Instant::now());
+    // Stamped with the newest states' time: the simulation time the node is at.
+    let mut stamp = Time::default();
     logger.info(format_args!(
         "{} up on domain {}",
         node.fully_qualified_name(),
@@ -238,16 +254,40 @@ pub async fn run_node<L: Logic>(
     ));
     let mut tick = tokio::time::interval(TICK);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut report = tokio::time::interval(DIAGNOSTICS_PERIOD);
+    report.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let reason = loop {
-        let out = tokio::select! {
+        let (out, started) = tokio::select! {
             biased;
             reason = shutdown.wait() => break format!("{reason:?}"),
             event = rx.recv() => match event {
-                Some(event) => logic.handle(event, Instant::now()).await,
+                Some(event) => {
+                    let now = Instant::now();
+                    health.on_event(&event, now);
+                    if let Event::States(m) = &event {
+                        stamp = m.header.stamp.clone();
+                    }
+                    (logic.handle(event, now).await, now)
+                }
                 None => break "subscriptions closed".to_string(),
             },
-            _ = tick.tick() => logic.tick(Instant::now()).await,
+            _ = tick.tick() => {
+                let now = Instant::now();
+                (logic.tick(now).await, now)
+            }
+            _ = report.tick() => {
+                let now = Instant::now();
+                let mut statuses = health.report(now);
+                statuses.extend(logic.diagnostics(now));
+                let m = diagnostics_msg(stamp.clone(), &name, &statuses);
+                if let Err(e) = diagnostics.publish(m) {
+                    logger.error(e);
+                }
+                continue;
+            }
         };
+        let done = Instant::now();
+        health.on_outputs(&out, done.duration_since(started), done);
         publishers.publish(out, &logger, args.log_level);
     };
     logger.info(format_args!("shutting down ({reason})"));
@@ -263,6 +303,7 @@ pub async fn run_node<L: Logic>(
         }
     }
     drop(publishers);
+    drop(diagnostics);
     node.shutdown().await;
     Ok(())
 }

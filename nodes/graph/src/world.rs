@@ -14,7 +14,7 @@ use v2x_msgs::std_msgs::Header;
 
 use crate::convert::{routes_from_map, states_from_msg, Observed};
 use crate::error::{InputError, InputResult};
-use crate::io::{Level, Outputs};
+use crate::io::{Incident, Level, Outputs};
 
 /// Frames kept for look-up by step.
 pub const FRAMES_KEPT: usize = 64;
@@ -289,7 +289,7 @@ impl World {
                     .collect()
             }
             Err(e) => {
-                out.warn(format!("map ignored: {e}"));
+                out.rejected(format!("map ignored: {e}"));
                 Vec::new()
             }
         }
@@ -307,11 +307,15 @@ impl World {
     }
 }
 
-/// Logs why a states message was not taken, at a level that fits the reason.
+/// Logs why a states message was not taken, at a level that fits the reason; a
+/// warning is a rejected message ([`Incident::Rejected`]).
 pub fn note_input_error(out: &mut Outputs, what: &str, e: &InputError) {
     let level = match e {
         InputError::NoMap | InputError::NoVehicles { .. } => Level::Info,
-        _ => Level::Warn,
+        _ => {
+            out.incidents.push(Incident::Rejected);
+            Level::Warn
+        }
     };
     out.note(level, format!("{what} ignored: {e}"));
 }

@@ -3,6 +3,7 @@
 //! non-empty ids, consistent groups); what comes out is safe to hand to the core.
 
 mod commands;
+mod diagnostics;
 mod exchange;
 mod groups;
 mod map;
@@ -12,6 +13,7 @@ mod states;
 mod viewpoint;
 
 pub use commands::commands_msg;
+pub use diagnostics::diagnostics_msg;
 pub use exchange::{exchange_from_msg, exchange_msg, exchange_msgs};
 pub use groups::{division_from_msg, groups_msg, Division, Group};
 pub use map::routes_from_map;

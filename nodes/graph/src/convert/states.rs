@@ -19,6 +19,12 @@ pub struct Observed {
     pub s: f64,
     /// Speed along the heading [m/s].
     pub speed: f64,
+    /// Heading in the map frame [rad] (for drawing).
+    pub heading: f64,
+    /// Body length along the heading and width across it [m] (for drawing).
+    pub length: f64,
+    /// See `length`.
+    pub width: f64,
     /// Position and velocity for the grouping.
     pub state: VehicleState,
     /// Whether it has collided.
@@ -52,6 +58,9 @@ pub fn states_from_msg(m: &msg::VehicleStateArray) -> InputResult<StatesIn> {
             ("vy", v.vy),
             ("speed", v.speed),
             ("route_s", v.route_s),
+            ("heading", v.heading),
+            ("length", v.length),
+            ("width", v.width),
         ];
         if let Some((field, value)) = fields.iter().find(|(_, x)| !x.is_finite()) {
             return Err(invalid(format!(
@@ -65,6 +74,9 @@ pub fn states_from_msg(m: &msg::VehicleStateArray) -> InputResult<StatesIn> {
             route_id: v.route_id.clone(),
             s: v.route_s,
             speed: v.speed,
+            heading: v.heading,
+            length: v.length,
+            width: v.width,
             state: VehicleState::new(v.id.clone(), v.x, v.y, v.vx, v.vy),
             crashed: v.crashed,
         });
