@@ -12,7 +12,7 @@ EPISODE_TOPICS = {
     "/clock", "/v2x/map", "/v2x/vehicle_states", "/v2x/episode_status", "/v2x/acceleration_commands",
     "/v2x/groups", "/v2x/pass_order", "/v2x/negotiation/records",
 }
-RUST_NODES = {"group_divider", "vehicle_agent", "rsu_negotiator", "action_planner"}
+RUST_NODES = {"group_divider", "vehicle_agent", "rsu_negotiator", "action_planner", "graph_visualizer"}
 
 
 def read_with_rosbags(bag: Path) -> tuple[dict[str, list], dict[str, int]]:
@@ -102,3 +102,74 @@ def check_episode(messages: dict[str, list], counts: dict[str, int], summary: di
     logs = messages.get("/rosout", [])
     said_bye = {m.name for m in logs if m.msg.startswith("shutting down")}
     assert RUST_NODES <= said_bye, RUST_NODES - said_bye
+
+
+# visualization_msgs/Marker and diagnostic_msgs/DiagnosticStatus constants.
+CUBE, TEXT_VIEW_FACING, SPHERE_LIST, LINE_STRIP = 1, 9, 7, 4
+DELETEALL = 3
+OK, WARN, ERROR = 0, 1, 2
+
+
+def check_markers(messages: dict[str, list]) -> None:
+    """/v2x/markers draws every step: one array per states message with the same stamp, a
+    DELETEALL first, one box and one label per vehicle of those states, boxes coloured by
+    the group of that step's /v2x/groups (one colour per group, different groups different
+    colours), the lanes of the map and the order text."""
+    states = {stamp_s(m): m for m in messages["/v2x/vehicle_states"]}
+    groups = {m.step: m for m in messages["/v2x/groups"]}
+    arrays = messages["/v2x/markers"]
+    assert arrays, "no markers"
+    stamps = [stamp_s(a.markers[0]) for a in arrays]
+    assert len(set(stamps)) == len(stamps), "a step drawn twice"
+    assert set(stamps) <= set(states)
+    # Every step with a division is drawn (the last states may end the episode before
+    # their division is published).
+    drawn_steps = {states[t].step for t in stamps}
+    assert {s for s in groups if s in {m.step for m in states.values()}} <= drawn_steps
+    routes = len(messages["/v2x/map"][0].routes)
+    for array in arrays:
+        first, rest = array.markers[0], array.markers[1:]
+        assert first.action == DELETEALL
+        assert all(m.header.frame_id == "map" for m in rest)
+        step_states = states[stamp_s(first)]
+        ids = [v.id for v in sorted(step_states.vehicles, key=lambda v: v.id)]
+        boxes = [m for m in rest if m.ns == "vehicles"]
+        assert [m.type for m in boxes] == [CUBE] * len(ids)
+        labels = [m.text.split()[0] for m in rest if m.ns == "labels" and m.type == TEXT_VIEW_FACING]
+        assert labels == ids
+        assert sum(1 for m in rest if m.ns == "lanes" and m.type == LINE_STRIP) == routes
+        assert [m.ns for m in rest if m.ns == "order"] == ["order"]
+        division = groups[step_states.step]
+        colour = {vid: (b.color.r, b.color.g, b.color.b) for vid, b in zip(ids, boxes)}
+        by_group = [{colour[v] for v in g.vehicle_ids if v in colour} for g in division.groups]
+        assert all(len(c) == 1 for c in by_group if c), by_group
+        present = [c.pop() for c in by_group if c]
+        assert len(set(present)) == len(present), "two groups share a colour"
+    # The RSU's order shows up: some label carries a global rank.
+    assert any("#" in m.text for a in arrays for m in a.markers if m.ns == "labels")
+    assert any(m.ns == "conflicts" and m.type == SPHERE_LIST and m.points for a in arrays for m in a.markers)
+
+
+def check_diagnostics(messages: dict[str, list], vehicles: int) -> None:
+    """/diagnostics: every node (the Rust nodes, one agent per vehicle, the bridge) reported
+    its inputs and its decisions (the bridge: its fail-safe) with a known level; a healthy
+    rule-reasoner episode has no ERROR, no deadline miss and no rejected message."""
+    statuses = [s for a in messages["/diagnostics"] for s in a.status]
+    names = {s.name for s in statuses}
+    nodes = {"/group_divider", "/rsu_negotiator", "/action_planner", "/graph_visualizer"}
+    for node in nodes:
+        assert {f"{node}: inputs", f"{node}: decisions"} <= names, (node, sorted(names))
+    assert "/action_planner: commands" in names
+    agents = {s.hardware_id for s in statuses if s.hardware_id.endswith("/vehicle_agent")}
+    assert len(agents) == vehicles, agents
+    assert {"/sim_bridge: inputs", "/sim_bridge: fail-safe"} <= names, sorted(names)
+    for s in statuses:
+        level = s.level if isinstance(s.level, int) else s.level[0]
+        assert level in (OK, WARN), (s.name, level, s.message)
+        values = {kv.key: kv.value for kv in s.values}
+        if s.name.endswith(": decisions") or s.name.endswith(": fail-safe"):
+            assert values["deadline misses"] == "0", (s.name, values)
+            assert values["rejected messages"] == "0", (s.name, values)
+    planner_inputs = [s for s in statuses if s.name == "/action_planner: inputs"]
+    assert any(s.level in (OK, b"\x00") for s in planner_inputs)
+    assert all("/v2x/vehicle_states age [s]" in {kv.key for kv in s.values} for s in planner_inputs)

@@ -1,7 +1,8 @@
 """Recorded runs: `v2x experiment --record` and `launch.sh --record DIR` write one rosbag2
 bag per episode, named after method, vehicle count and seed, that holds the episode as the
 bridge ran it. The experiment's bag is read with `rosbags`, the launcher's with `mcap` +
-`mcap-ros2-support`; both are checked against the bridge's episode summary."""
+`mcap-ros2-support`; both are checked against the bridge's episode summary, and the
+launcher's markers and diagnostics against the states and groups of the same bag."""
 
 import json
 import subprocess
@@ -13,7 +14,7 @@ import pytest
 pytest.importorskip("rclpy")
 pytest.importorskip("v2x_msgs.msg")
 
-from bags import check_episode, read_with_mcap, read_with_rosbags  # noqa: E402
+from bags import check_diagnostics, check_episode, check_markers, read_with_mcap, read_with_rosbags  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -53,7 +54,11 @@ def test_experiment_records_each_episode_into_a_bag_named_after_it(recorded_expe
     assert settled, "no negotiation in the episode"
 
 
-def test_launcher_records_the_run_and_stops_the_recorder_last(tmp_path, bin_dir, domain_id):
+@pytest.fixture(scope="module")
+def launcher_recording(tmp_path_factory, bin_dir, domain_id):
+    """An I&IGN episode of 4 vehicles recorded by `launch.py --record`: its stderr, the bag
+    directory, the MCAP file read with `mcap` + `mcap-ros2-support`, and the summary."""
+    tmp_path = tmp_path_factory.mktemp("launcher_recording")
     record_dir = tmp_path / "bags"
     out = tmp_path / "episode.json"
     done = subprocess.run(
@@ -64,13 +69,22 @@ def test_launcher_records_the_run_and_stops_the_recorder_last(tmp_path, bin_dir,
         capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stderr[-4000:]
     bag = record_dir / "bag_iign_n4_s2"
-    assert f"recorded {bag}" in done.stderr
-    assert sorted(p.name for p in bag.iterdir()) == ["bag_iign_n4_s2_0.mcap", "metadata.yaml"]
-
     messages, counts = read_with_mcap(bag / "bag_iign_n4_s2_0.mcap")
-    summary = json.loads(out.read_text())
+    return done.stderr, bag, messages, counts, json.loads(out.read_text())
+
+
+def test_launcher_records_the_run_and_stops_the_recorder_last(launcher_recording):
+    stderr, bag, messages, counts, summary = launcher_recording
+    assert f"recorded {bag}" in stderr
+    assert sorted(p.name for p in bag.iterdir()) == ["bag_iign_n4_s2_0.mcap", "metadata.yaml"]
     assert summary["end_reason"] == "all_cleared"
     check_episode(messages, counts, summary)
+
+
+def test_the_bag_holds_markers_of_every_step_and_every_nodes_diagnostics(launcher_recording):
+    _stderr, _bag, messages, _counts, summary = launcher_recording
+    check_markers(messages)
+    check_diagnostics(messages, vehicles=len(summary["vehicles"]))
 
 
 def test_launcher_refuses_to_overwrite_a_bag(tmp_path, bin_dir, domain_id):
