@@ -442,8 +442,10 @@ mod tests {
             ..Default::default()
         };
         let mut h = Health::new(&[], t0);
-        let mut out = Outputs::default();
-        out.exchanges = vec![call(msg::ReasonerExchange::VALIDATION_FAILED); 3];
+        let mut out = Outputs {
+            exchanges: vec![call(msg::ReasonerExchange::VALIDATION_FAILED); 3],
+            ..Outputs::default()
+        };
         h.on_outputs(&out, Duration::ZERO, t0);
         assert_eq!(h.report(t0).remove(1).level, HealthLevel::Error);
         out.exchanges = vec![call(msg::ReasonerExchange::VALIDATION_VALID)];
@@ -472,8 +474,10 @@ mod tests {
         h.on_event(&groups(1), t0);
         // The same division again keeps its first arrival.
         h.on_event(&groups(1), t0 + Duration::from_millis(100));
-        let mut out = Outputs::default();
-        out.records = vec![record(1, false, false)];
+        let mut out = Outputs {
+            records: vec![record(1, false, false)],
+            ..Outputs::default()
+        };
         h.on_outputs(&out, Duration::ZERO, t0 + Duration::from_millis(200));
         out.records = vec![record(1, true, true)];
         h.on_outputs(&out, Duration::ZERO, t0 + Duration::from_millis(300));
