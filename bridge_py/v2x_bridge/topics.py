@@ -22,6 +22,8 @@ ACCELERATION_COMMANDS = "/v2x/acceleration_commands"
 """v2x_msgs/AccelerationCommandArray from the action planner, answering a step."""
 EPISODE_STATUS = "/v2x/episode_status"
 """v2x_msgs/EpisodeStatus, every step; the last one has done = true."""
+DIAGNOSTICS = "/diagnostics"
+"""diagnostic_msgs/DiagnosticArray, once a second: the bridge's health (docs/NODES.md)."""
 
 # The graph's topics the bridge reads only to draw its --gif (render.py, timeline.py).
 GROUPS = "/v2x/groups"
@@ -58,6 +60,7 @@ QOS: dict[str, QosSpec] = {
     PASS_ORDER: QosSpec(reliable=True, depth=1, transient_local=True),
     LOCAL_ORDERS: QosSpec(reliable=True, depth=8, transient_local=True),
     NEGOTIATION_RECORDS: QosSpec(reliable=True, depth=100, transient_local=False),
+    DIAGNOSTICS: QosSpec(reliable=True, depth=10, transient_local=False),
 }
 
 
