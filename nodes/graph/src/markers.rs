@@ -4,7 +4,7 @@
 //!
 //! The array starts with a `DELETEALL`, so vehicles that left do not linger, then holds
 //! (namespace: what):
-//! - `lanes`: one `LINE_STRIP` per route of the map, grey;
+//! - `lanes`: one `LINE_STRIP` per route of the map, grey ([`simplify`]d);
 //! - `vehicles`: one `CUBE` per vehicle (its length, width and heading), coloured by its
 //!   group ([`group_color`]), grey when in no group, dark red when crashed;
 //! - `labels`: one `TEXT_VIEW_FACING` per vehicle, `"<id> #<rank>"` with its rank in the
@@ -52,6 +52,46 @@ const CRASHED: [f32; 3] = [0.4, 0.0, 0.0];
 const LANE: [f32; 3] = [0.45, 0.45, 0.45];
 const CONFLICT: [f32; 3] = [1.0, 0.1, 0.1];
 const TEXT: [f32; 3] = [1.0, 1.0, 1.0];
+
+/// How far a lane's drawn line may stray from its route [m].
+pub const LANE_TOLERANCE: f64 = 0.05;
+
+/// `points` with as few kept as keep every dropped point within `tolerance` of the line
+/// drawn: each kept point's line runs on to the farthest point for which all the points
+/// between stay that close. A straight route becomes its two ends, an arc keeps what its
+/// curve needs; the first and last points are always kept. The routes of the map are
+/// sampled every metre or so, and sending every sample each step made the lanes most of
+/// an array's bytes.
+pub fn simplify(points: &[[f64; 2]], tolerance: f64) -> Vec<[f64; 2]> {
+    let Some(&first) = points.first() else {
+        return Vec::new();
+    };
+    let off = |p: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let len = dx.hypot(dy);
+        if len > 0.0 {
+            ((p[0] - a[0]) * dy - (p[1] - a[1]) * dx).abs() / len
+        } else {
+            (p[0] - a[0]).hypot(p[1] - a[1])
+        }
+    };
+    let mut kept = vec![first];
+    let mut start = 0;
+    for end in 2..points.len() {
+        let (a, b) = (points[start], points[end]);
+        if points[start + 1..end]
+            .iter()
+            .any(|p| off(*p, a, b) > tolerance)
+        {
+            start = end - 1;
+            kept.push(points[start]);
+        }
+    }
+    if points.len() > 1 {
+        kept.push(points[points.len() - 1]);
+    }
+    kept
+}
 
 /// The colour of group `id` (the palette repeats after 8 groups).
 pub fn group_color(id: u32) -> [f32; 3] {
@@ -395,6 +435,45 @@ mod tests {
         let alone = division(1, &[&["a"]]);
         let none = draw(Some(&alone));
         assert!(of(&none, "conflicts").is_empty());
+    }
+
+    #[test]
+    fn lanes_keep_their_shape_with_fewer_points() {
+        let straight: Vec<[f64; 2]> = (0..=100).map(|i| [0.0, f64::from(i)]).collect();
+        assert_eq!(
+            simplify(&straight, LANE_TOLERANCE),
+            [[0.0, 0.0], [0.0, 100.0]]
+        );
+        // A quarter circle of radius 10 sampled every degree: fewer points, none of the
+        // dropped ones farther than the tolerance from the line drawn.
+        let arc: Vec<[f64; 2]> = (0..=90)
+            .map(|d| {
+                let a = f64::from(d).to_radians();
+                [10.0 * a.cos(), 10.0 * a.sin()]
+            })
+            .collect();
+        let kept = simplify(&arc, LANE_TOLERANCE);
+        assert!(
+            kept.len() > 2 && kept.len() < arc.len() / 2,
+            "{}",
+            kept.len()
+        );
+        assert_eq!((kept[0], kept[kept.len() - 1]), (arc[0], arc[90]));
+        let dist = |p: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let t =
+                (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+            (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+        };
+        for p in &arc {
+            let nearest = kept
+                .windows(2)
+                .map(|w| dist(*p, w[0], w[1]))
+                .fold(f64::INFINITY, f64::min);
+            assert!(nearest <= 2.0 * LANE_TOLERANCE, "{p:?} {nearest}");
+        }
+        assert_eq!(simplify(&[[1.0, 2.0]], LANE_TOLERANCE), [[1.0, 2.0]]);
+        assert!(simplify(&[], LANE_TOLERANCE).is_empty());
     }
 
     #[test]

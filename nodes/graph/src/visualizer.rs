@@ -16,7 +16,7 @@ use v2x_msgs::msg;
 
 use crate::convert::{division_from_msg, order_from_msg, routes_from_map, Division, OrderIn};
 use crate::io::{Event, Input, Logic, Output, Outputs};
-use crate::markers::{scene_markers, Scene};
+use crate::markers::{scene_markers, simplify, Scene, LANE_TOLERANCE};
 use crate::planner::ActionPlanner;
 use crate::world::World;
 
@@ -52,8 +52,13 @@ impl Visualizer {
             self.lanes = ids
                 .into_iter()
                 .map(|id| {
-                    let path = &routes[id].path;
-                    path.points().iter().map(|p| [p.x, p.y]).collect()
+                    let points: Vec<[f64; 2]> = routes[id]
+                        .path
+                        .points()
+                        .iter()
+                        .map(|p| [p.x, p.y])
+                        .collect();
+                    simplify(&points, LANE_TOLERANCE)
                 })
                 .collect();
         }
