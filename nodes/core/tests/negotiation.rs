@@ -419,3 +419,49 @@ fn rule_reasoner_self_interest_and_resolution() {
     .unwrap();
     assert_eq!(out, again);
 }
+
+/// Answers every global order with `error`, the rest as the rule reasoner.
+struct Failing(ReasonerError);
+
+#[async_trait]
+impl Reasoner for Failing {
+    fn name(&self) -> &str {
+        "failing"
+    }
+    async fn viewpoint(&self, req: &ViewpointRequest) -> Result<ViewpointReply, ReasonerError> {
+        RuleReasoner::default().viewpoint(req).await
+    }
+    async fn classify(&self, req: &ConsistencyRequest) -> Result<ConsistencyReply, ReasonerError> {
+        RuleReasoner::default().classify(req).await
+    }
+    async fn resolve(&self, req: &ResolveRequest) -> Result<ResolveReply, ReasonerError> {
+        RuleReasoner::default().resolve(req).await
+    }
+    async fn global_order(
+        &self,
+        _: &GlobalOrderRequest,
+    ) -> Result<GlobalOrderReply, ReasonerError> {
+        Err(self.0.clone())
+    }
+}
+
+/// A reasoner that checks its replies itself reports a rule-breaking one as unparsable:
+/// the same one twice is a repeated answer; an unreachable reasoner gives no answer and
+/// keeps its 21 rounds.
+#[test]
+fn the_same_unparsable_reply_twice_ends_the_negotiation_but_failures_do_not() {
+    let sit = triangle();
+    let groups = vec![group(0, &["a", "b"]), group(1, &["c"])];
+    let opts = NegotiationOptions::default();
+    let run =
+        |e: ReasonerError| block_on(negotiate_global(&Failing(e), &groups, &sit, &opts)).unwrap();
+    let out = run(ReasonerError::Parse(
+        "$.order[1]: \"b\" must come after \"c\"".into(),
+    ));
+    assert_eq!((out.rounds, out.fallback, out.reasoner_calls), (2, true, 2));
+    let out = run(ReasonerError::Unavailable("HTTP 502".into()));
+    assert_eq!(
+        (out.rounds, out.fallback, out.reasoner_calls),
+        (21, true, 21)
+    );
+}

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use super::decision::{GlobalEntry, GroupOrder, PairDecision};
 use super::reasoner::{GlobalOrderRequest, Reasoner};
 use super::validate::{check_global, find_cycle, Violation};
-use super::NegotiationOptions;
+use super::{NegotiationOptions, Repeats};
 use crate::conflict::{Precedence, Situation};
 use crate::error::{CoreError, CoreResult};
 use crate::schedule::ordered_topologically;
@@ -120,7 +120,7 @@ pub async fn negotiate_global(
         });
     }
     let mut rounds = 0;
-    let mut rejected: Option<Vec<GlobalEntry>> = None;
+    let mut repeats = Repeats::default();
     for round in 1..=1 + opts.max_renegotiations {
         rounds = round;
         let req = GlobalOrderRequest {
@@ -147,17 +147,18 @@ pub async fn negotiate_global(
                     });
                 }
                 history.push(v);
-                if rejected.as_ref() == Some(&reply.order) {
-                    // The same rejected order again, its violations named: stuck.
+                if repeats.again(format!("{:?}", reply.order)) {
                     break;
                 }
-                rejected = Some(reply.order);
             }
             Err(e) => {
                 errors.push(format!("global order, round {round}: {e}"));
                 history.push(vec![Violation::ReasonerFailed {
                     message: e.to_string(),
                 }]);
+                if repeats.failed(&e) {
+                    break;
+                }
             }
         }
     }

@@ -15,7 +15,7 @@ use super::reasoner::{
     ViewpointReply, ViewpointRequest, Vote,
 };
 use super::validate::{check_decisions, check_order, find_cycle, Violation};
-use super::NegotiationOptions;
+use super::{NegotiationOptions, Repeats};
 use crate::conflict::{pair_key, Precedence, Situation};
 use crate::error::{CoreError, CoreResult};
 use crate::schedule::ordered_topologically;
@@ -274,7 +274,7 @@ pub async fn conclude(
     let mut history: Vec<Vec<Violation>> = Vec::new();
     let mut settled: Option<(u32, Vec<PairDecision>)> = None;
     let mut rounds = 0;
-    let mut rejected: Option<Vec<PairDecision>> = None;
+    let mut repeats = Repeats::default();
     for round in 1..=1 + opts.max_renegotiations {
         rounds = round;
         let decisions = if disputed.is_empty() {
@@ -296,6 +296,9 @@ pub async fn conclude(
                     history.push(vec![Violation::ReasonerFailed {
                         message: e.to_string(),
                     }]);
+                    if repeats.failed(&e) {
+                        break;
+                    }
                     continue;
                 }
             }
@@ -314,11 +317,9 @@ pub async fn conclude(
             }
             Err(v) => {
                 history.push(v);
-                if rejected.as_ref() == Some(&decisions) {
-                    // The same rejected answer again, its violations named: stuck.
+                if repeats.again(format!("{decisions:?}")) {
                     break;
                 }
-                rejected = Some(decisions);
             }
         }
     }

@@ -10,10 +10,11 @@
 //! 21 rounds. A lone vehicle needs no negotiation: 0 rounds. The inter-group
 //! negotiation counts the same way; with a single group it is not needed (0 rounds).
 //!
-//! A reasoner that gives the same rejected answer twice in a row, although the second
-//! request named its violations, is stuck (a model at temperature 0 asked the same thing
-//! again answers the same): the negotiation ends there, after the rounds made, as if
-//! the limit had been reached. The cap of 20 is a limit, not a quota.
+//! A reasoner that gives the same rejected answer twice in a row (the same rule-breaking
+//! or unparsable reply), although the second request named its violations, is stuck (a
+//! model at temperature 0 asked the same thing again answers the same): the negotiation
+//! ends there, after the rounds made, as if the limit had been reached. Failed calls are
+//! not answers. The cap of 20 is a limit, not a quota.
 //!
 //! # Fallback
 //! When the limit is reached, the result is the **fallback order**: the topological order
@@ -70,6 +71,33 @@ impl Default for NegotiationOptions {
         Self {
             max_renegotiations: MAX_RENEGOTIATIONS,
             brake_max: Limits::default().brake_max,
+        }
+    }
+}
+
+/// Whether a reasoner is stuck: each rejected answer compared with the one before. An
+/// answer is a reply that broke a rule or one that did not parse
+/// ([`ReasonerError::Parse`]: a reasoner that checks replies itself reports a rule-breaking
+/// one so); a call that failed is no answer and breaks the run.
+#[derive(Debug, Default)]
+struct Repeats(Option<String>);
+
+impl Repeats {
+    /// Notes a rejected answer (`key` tells answers apart); true if it is the one before.
+    fn again(&mut self, key: String) -> bool {
+        let same = self.0.as_ref() == Some(&key);
+        self.0 = Some(key);
+        same
+    }
+
+    /// Notes a call that returned `error`; true if it is the answer before, unparsed again.
+    fn failed(&mut self, error: &ReasonerError) -> bool {
+        match error {
+            ReasonerError::Parse(m) => self.again(format!("unparsable: {m}")),
+            ReasonerError::Unavailable(_) | ReasonerError::Failed(_) => {
+                self.0 = None;
+                false
+            }
         }
     }
 }
