@@ -7,6 +7,7 @@ use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use v2x_core::kinematics::Limits;
+use v2x_experiment::environment::{check_programs, RepoEnv};
 use v2x_experiment::graph::{capabilities_path, EpisodeSpec, GraphConfig, ReasonerSetup};
 use v2x_experiment::llm_server::LlmServer;
 use v2x_experiment::report::{append_jsonl, write_report};
@@ -144,6 +145,8 @@ fn reasoner_setup(args: &ExperimentArgs) -> anyhow::Result<(ReasonerSetup, Optio
 
 pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     let grid = Grid::parse(&args.methods, &args.vehicles, &args.seeds)?;
+    // Every child inherits what env.sh sets; no thread runs yet.
+    RepoEnv::find()?.apply();
     let episode_timeout =
         args.episode_timeout
             .unwrap_or(if args.graph.reasoner == ReasonerKind::Rule {
@@ -160,8 +163,17 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     let (reasoner, _server) = reasoner_setup(args)?;
     let graph = GraphConfig {
         run_dir: Some(args.out.clone()),
-        ..args.graph.config(reasoner)?
+        ..args.graph.config(reasoner, Vec::new())?
     };
+    let path = std::env::var_os("PATH").unwrap_or_default();
+    for method in &grid.methods {
+        let episode = EpisodeSpec {
+            method: *method,
+            vehicles: 1,
+            seed: 0,
+        };
+        check_programs(&graph.processes(&episode, 0, None), &path)?;
+    }
     // What an earlier run in this directory learnt of a server may no longer hold.
     let capabilities = capabilities_path(&args.out);
     if capabilities.exists() {

@@ -3,10 +3,12 @@
 //! launchers (`launch_scripts/launch.py`, `launch_scripts/v2x_graph.launch.py`) start
 //! what it prints.
 
+use std::ffi::OsString;
 use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
+use v2x_experiment::environment::{check_programs, RepoEnv};
 use v2x_experiment::graph::{EpisodeSpec, GraphConfig, ReasonerSetup};
 use v2x_experiment::timing::SyncMode;
 use v2x_experiment::Method;
@@ -73,8 +75,13 @@ impl GraphOptions {
         Ok(())
     }
 
-    /// The composition with `reasoner`, every option checked as the nodes check it.
-    pub fn config(&self, reasoner: ReasonerSetup) -> anyhow::Result<GraphConfig> {
+    /// The composition with `reasoner` and `env` for every process, every option checked
+    /// as the nodes check it.
+    pub fn config(
+        &self,
+        reasoner: ReasonerSetup,
+        env: Vec<(String, String)>,
+    ) -> anyhow::Result<GraphConfig> {
         if let Some(dt_safe) = self.dt_safe {
             DecisionArgs {
                 dt_safe,
@@ -108,6 +115,7 @@ impl GraphOptions {
             node_args: self.node_args.clone(),
             bridge_args: self.bridge_args.clone(),
             run_dir: None,
+            env,
         })
     }
 }
@@ -150,11 +158,22 @@ pub fn run(args: &GraphArgs) -> anyhow::Result<()> {
         },
         other => anyhow::bail!("--reasoner {other:?}: use `v2x experiment --reasoner replay`"),
     };
-    let config = g.config(reasoner)?;
+    // The launchers start what is printed: each process carries what env.sh sets.
+    let repo = RepoEnv::find()?;
+    let path = repo
+        .vars
+        .iter()
+        .find(|(k, _)| k == "PATH")
+        .map(|(_, v)| OsString::from(v))
+        .or_else(|| std::env::var_os("PATH"))
+        .unwrap_or_default();
+    let config = g.config(reasoner, repo.vars)?;
     let episode = EpisodeSpec {
         method: args.mode,
         vehicles: args.vehicles,
         seed: args.seed,
     };
-    print_json(&config.processes(&episode, args.domain_id, args.out.as_deref()))
+    let processes = config.processes(&episode, args.domain_id, args.out.as_deref());
+    check_programs(&processes, &path)?;
+    print_json(&processes)
 }

@@ -69,6 +69,10 @@ pub struct GraphConfig {
     /// a `Server` reasoner every node of the run shares [`capabilities_path`] in it, so
     /// the server's structured-output form is negotiated once per run, not per node.
     pub run_dir: Option<PathBuf>,
+    /// Environment every process gets beside the inherited one: what `env.sh` sets, for
+    /// launchers that did not source it (`v2x graph`; `v2x experiment` sets it in its own
+    /// process instead, [`crate::environment::RepoEnv::apply`]).
+    pub env: Vec<(String, String)>,
 }
 
 /// One process to start.
@@ -143,7 +147,7 @@ impl GraphConfig {
             name: name.to_owned(),
             program: self.bin_dir.join(binary),
             args,
-            env: self.llm_env(),
+            env: [self.env.clone(), self.llm_env()].concat(),
         }
     }
 
@@ -278,7 +282,7 @@ impl GraphConfig {
             name: "bridge".into(),
             program: self.bridge.clone(),
             args: bridge_args,
-            env: Vec::new(),
+            env: self.env.clone(),
         });
         out
     }
@@ -300,6 +304,7 @@ mod tests {
             node_args: vec![],
             bridge_args: vec![],
             run_dir: None,
+            env: vec![],
         }
     }
 

@@ -4,6 +4,7 @@
 
 #![deny(missing_docs)]
 
+pub mod environment;
 pub mod evaluate;
 pub mod figures;
 pub mod graph;

@@ -313,6 +313,7 @@ mod tests {
                 node_args: Vec::new(),
                 bridge_args: Vec::new(),
                 run_dir: Some(out_dir.clone()),
+                env: Vec::new(),
             },
             out_dir: out_dir.clone(),
             episode_timeout: Duration::from_secs(20),
