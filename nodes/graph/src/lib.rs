@@ -24,6 +24,7 @@ pub mod error;
 pub mod feed;
 pub mod io;
 pub mod options;
+pub mod params;
 pub mod planner;
 pub mod reasoner;
 pub mod rsu;

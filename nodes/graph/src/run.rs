@@ -55,12 +55,35 @@ pub struct NodeArgs {
     /// What goes to /rosout and stderr (stderr: unless V2X_LOG says otherwise).
     #[arg(long, value_enum, default_value_t = LogLevel::Info)]
     pub log_level: LogLevel,
-    /// ROS namespace of the node (topic names are absolute and do not change).
+    /// ROS namespace of the node (topic names are absolute and do not change); also
+    /// `--ros-args -r __ns:=NS`.
     #[arg(long)]
     pub namespace: Option<String>,
+    /// ROS name of the node (default: the executable's); also `--ros-args -r
+    /// __node:=NAME`.
+    #[arg(long)]
+    pub node_name: Option<String>,
 }
 
 impl NodeArgs {
+    /// The node's namespace and name: the given ones, else the defaults.
+    pub fn name<'a>(
+        &'a self,
+        default_namespace: &'a str,
+        default_name: &'a str,
+    ) -> (&'a str, &'a str) {
+        (
+            self.namespace.as_deref().unwrap_or(default_namespace),
+            self.node_name.as_deref().unwrap_or(default_name),
+        )
+    }
+
+    /// The fully qualified name, `/ns/name`.
+    pub fn fully_qualified(&self, default_namespace: &str, default_name: &str) -> String {
+        let (ns, name) = self.name(default_namespace, default_name);
+        format!("{}/{name}", ns.trim_end_matches('/'))
+    }
+
     /// Sets up stderr logging at the chosen level. Call first thing in `main`.
     pub fn init_logging(&self) {
         if std::env::var_os("V2X_LOG").is_none() {
@@ -75,6 +98,28 @@ impl NodeArgs {
         }
         v2x_ros::init_stderr_logging();
     }
+}
+
+/// A node executable's options, [`NodeArgs`] among them, parsed with its ROS arguments
+/// ([`crate::params`]) by [`parse_args`].
+pub trait NodeCli: clap::CommandFactory + clap::FromArgMatches {
+    /// The process options.
+    fn node(&self) -> &NodeArgs;
+    /// The namespace when none is given.
+    fn default_namespace(&self) -> String {
+        "/".to_owned()
+    }
+    /// The node's fully qualified name, `/ns/name`, for the logic `L`.
+    fn fully_qualified<L: Logic>(&self) -> String {
+        self.node()
+            .fully_qualified(&self.default_namespace(), L::NAME)
+    }
+}
+
+/// This process's options for the node of logic `L`, its ROS parameters and remappings
+/// applied; exits with status 2 and one line on stderr when they are bad.
+pub fn parse_args<C: NodeCli, L: Logic>() -> crate::params::Parsed<C> {
+    crate::params::parse_or_exit(L::NAME, C::fully_qualified::<L>)
 }
 
 fn subscribe<M: RosMessage>(
@@ -192,8 +237,8 @@ pub async fn run_node<L: Logic>(
     mut logic: L,
 ) -> Result<(), RosError> {
     let shutdown = Shutdown::on_signals()?;
-    let namespace = args.namespace.as_deref().unwrap_or(default_namespace);
-    let mut node = V2xNode::new(namespace, L::NAME)?;
+    let (namespace, name) = args.name(default_namespace, L::NAME);
+    let mut node = V2xNode::new(namespace, name)?;
     let logger = node.logger().clone();
     let (tx, mut rx) = mpsc::unbounded_channel();
     let mut tasks = Vec::new();

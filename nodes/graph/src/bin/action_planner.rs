@@ -2,16 +2,15 @@
 
 use std::process::ExitCode;
 
-use clap::Parser;
 use v2x_graph::options::timeout;
 use v2x_graph::planner::{ActionPlanner, PlannerNodeOptions};
-use v2x_graph::run::{run_node, NodeArgs};
+use v2x_graph::run::{parse_args, run_node, NodeArgs, NodeCli};
 use v2x_graph::DecisionArgs;
 
 /// Answers every /v2x/vehicle_states message with one /v2x/acceleration_commands
 /// message (same step): each driving vehicle planned from the orders of the division
 /// in force at that step, keeping the safety time gap.
-#[derive(Debug, Parser)]
+#[derive(Debug, clap::Parser)]
 #[command(version)]
 struct Cli {
     /// Wall seconds to wait for the orders of a step's division before planning from
@@ -32,6 +31,12 @@ struct Cli {
     node: NodeArgs,
 }
 
+impl NodeCli for Cli {
+    fn node(&self) -> &NodeArgs {
+        &self.node
+    }
+}
+
 async fn run(cli: Cli) -> anyhow::Result<()> {
     let opts = PlannerNodeOptions {
         mode: cli.decision.mode,
@@ -40,12 +45,35 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
         command_validity: timeout("command-validity", cli.command_validity)?,
         anytime: cli.anytime,
     };
-    run_node(&cli.node, "/", ActionPlanner::new(opts)).await?;
+    run_node(
+        &cli.node,
+        &cli.default_namespace(),
+        ActionPlanner::new(opts),
+    )
+    .await?;
     Ok(())
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = parse_args::<Cli, ActionPlanner>().cli;
     cli.node.init_logging();
     v2x_graph::run::main_with(run(cli), "action_planner")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use v2x_graph::params::{check_defaults, DEFAULTS_FILE};
+    use v2x_graph::Logic;
+
+    #[test]
+    fn the_launch_defaults_are_the_nodes_defaults() {
+        check_defaults(
+            ActionPlanner::NAME,
+            &[],
+            DEFAULTS_FILE,
+            Cli::fully_qualified::<ActionPlanner>,
+        )
+        .unwrap();
+    }
 }

@@ -2,14 +2,13 @@
 
 use std::process::ExitCode;
 
-use clap::Parser;
 use v2x_graph::divider::{DividerOptions, GroupDivider};
-use v2x_graph::run::{run_node, NodeArgs};
+use v2x_graph::run::{parse_args, run_node, NodeArgs, NodeCli};
 
 /// Divides the active vehicles into groups (motif adjacency matrix + spectral
 /// clustering) and publishes the division in force on /v2x/groups for every
 /// /v2x/vehicle_states message.
-#[derive(Debug, Parser)]
+#[derive(Debug, clap::Parser)]
 #[command(version)]
 struct Cli {
     /// Regroup every this many seconds of simulation time (and whenever the set of
@@ -21,6 +20,12 @@ struct Cli {
     max_groups: usize,
     #[command(flatten)]
     node: NodeArgs,
+}
+
+impl NodeCli for Cli {
+    fn node(&self) -> &NodeArgs {
+        &self.node
+    }
 }
 
 async fn run(cli: Cli) -> anyhow::Result<()> {
@@ -38,12 +43,30 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
         ..DividerOptions::default()
     };
     opts.grouping.cluster.max_groups = cli.max_groups;
-    run_node(&cli.node, "/", GroupDivider::new(opts)).await?;
+    run_node(&cli.node, &cli.default_namespace(), GroupDivider::new(opts)).await?;
     Ok(())
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = parse_args::<Cli, GroupDivider>().cli;
     cli.node.init_logging();
     v2x_graph::run::main_with(run(cli), "group_divider")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use v2x_graph::params::{check_defaults, DEFAULTS_FILE};
+    use v2x_graph::Logic;
+
+    #[test]
+    fn the_launch_defaults_are_the_nodes_defaults() {
+        check_defaults(
+            GroupDivider::NAME,
+            &[],
+            DEFAULTS_FILE,
+            Cli::fully_qualified::<GroupDivider>,
+        )
+        .unwrap();
+    }
 }

@@ -2,17 +2,16 @@
 
 use std::process::ExitCode;
 
-use clap::Parser;
 use v2x_core::schedule::SearchOptions;
 use v2x_graph::options::timeout;
 use v2x_graph::rsu::{Rsu, RsuOptions};
-use v2x_graph::run::{run_node, NodeArgs};
+use v2x_graph::run::{parse_args, run_node, NodeArgs, NodeCli};
 use v2x_graph::{make_reasoner, DecisionArgs, ReasonerArgs};
 
 /// The roadside unit: the global pass order from the groups' orders (I&IGN), or the
 /// reference schedules (FCFS, optimal), on /v2x/pass_order, with the negotiation
 /// records.
-#[derive(Debug, Parser)]
+#[derive(Debug, clap::Parser)]
 #[command(version)]
 struct Cli {
     /// Wall seconds to wait for every group's local order; a missing group's members
@@ -35,6 +34,12 @@ struct Cli {
     node: NodeArgs,
 }
 
+impl NodeCli for Cli {
+    fn node(&self) -> &NodeArgs {
+        &self.node
+    }
+}
+
 async fn run(cli: Cli) -> anyhow::Result<()> {
     let decision = cli.decision.decision_options()?;
     let reasoner = make_reasoner(&cli.reasoner, &decision.planner)?;
@@ -47,12 +52,29 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             max_nodes: cli.max_nodes,
         },
     };
-    run_node(&cli.node, "/", Rsu::new(opts, reasoner)).await?;
+    run_node(
+        &cli.node,
+        &cli.default_namespace(),
+        Rsu::new(opts, reasoner),
+    )
+    .await?;
     Ok(())
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = parse_args::<Cli, Rsu>().cli;
     cli.node.init_logging();
     v2x_graph::run::main_with(run(cli), "rsu_negotiator")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use v2x_graph::params::{check_defaults, DEFAULTS_FILE};
+    use v2x_graph::Logic;
+
+    #[test]
+    fn the_launch_defaults_are_the_nodes_defaults() {
+        check_defaults(Rsu::NAME, &[], DEFAULTS_FILE, Cli::fully_qualified::<Rsu>).unwrap();
+    }
 }

@@ -2,16 +2,15 @@
 
 use std::process::ExitCode;
 
-use clap::Parser;
 use v2x_graph::agent::{AgentOptions, VehicleAgent};
 use v2x_graph::options::timeout;
-use v2x_graph::run::{run_node, NodeArgs};
+use v2x_graph::run::{parse_args, run_node, NodeArgs, NodeCli};
 use v2x_graph::{make_reasoner, DecisionArgs, ReasonerArgs};
 
 /// One vehicle's agent: its viewpoint in its group's negotiation, the group's
 /// consensus when it coordinates the group (IGN, I&IGN), or its own pass-order belief
 /// (IVD).
-#[derive(Debug, Parser)]
+#[derive(Debug, clap::Parser)]
 #[command(version)]
 struct Cli {
     /// The vehicle (VehicleState.id), e.g. cav3.
@@ -34,6 +33,16 @@ struct Cli {
     node: NodeArgs,
 }
 
+impl NodeCli for Cli {
+    fn node(&self) -> &NodeArgs {
+        &self.node
+    }
+
+    fn default_namespace(&self) -> String {
+        format!("/{}", self.vehicle_id)
+    }
+}
+
 async fn run(cli: Cli) -> anyhow::Result<()> {
     if cli.vehicle_id.is_empty() {
         anyhow::bail!("--vehicle-id must not be empty");
@@ -47,13 +56,30 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
         negotiation_deadline: timeout("negotiation-deadline", cli.negotiation_deadline)?,
     };
     let agent = VehicleAgent::new(cli.vehicle_id.clone(), opts, reasoner);
-    let namespace = format!("/{}", cli.vehicle_id);
-    run_node(&cli.node, &namespace, agent).await?;
+    run_node(&cli.node, &cli.default_namespace(), agent).await?;
     Ok(())
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = parse_args::<Cli, VehicleAgent>().cli;
     cli.node.init_logging();
     v2x_graph::run::main_with(run(cli), "vehicle_agent")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use v2x_graph::params::{check_defaults, DEFAULTS_FILE};
+    use v2x_graph::Logic;
+
+    #[test]
+    fn the_launch_defaults_are_the_nodes_defaults() {
+        check_defaults(
+            VehicleAgent::NAME,
+            &["--vehicle-id", "cav0"],
+            DEFAULTS_FILE,
+            Cli::fully_qualified::<VehicleAgent>,
+        )
+        .unwrap();
+    }
 }
