@@ -8,6 +8,7 @@ package); without one, use launch_scripts/launch.sh.
 
 Arguments: vehicles (ids cav0..cav{N-1}, as the bridge names them), mode
 (ivd|ign|iign|fcfs|optimal), bin_dir (default: target/release next to this file),
+params_file (the nodes' ROS parameters, default params/v2x_graph.yaml beside this file),
 node_args (more options for every Rust node, one string), with_bridge (false),
 seed and bridge_args (for the bridge: `v2x-bridge` on PATH, e.g. the project's .venv).
 The processes are those `v2x graph` prints (the composition `launch.sh` and
@@ -42,7 +43,9 @@ def _processes(context):
         raise ValueError(r.stderr.strip())
     plan = json.loads(r.stdout)
     *nodes, bridge = plan
-    processes = [ExecuteProcess(cmd=[p["program"], *p["args"]], name=p["name"], output="screen",
+    # Every Rust node takes the graph's parameter file; the composition's flags win over it.
+    ros_args = ["--ros-args", "--params-file", arg("params_file")]
+    processes = [ExecuteProcess(cmd=[p["program"], *p["args"], *ros_args], name=p["name"], output="screen",
                                 additional_env=dict(p["env"]), sigterm_timeout="3") for p in nodes]
     if with_bridge:
         processes.append(ExecuteProcess(
@@ -57,6 +60,8 @@ def generate_launch_description():
         DeclareLaunchArgument("mode", default_value="iign", description="ivd, ign, iign, fcfs or optimal"),
         DeclareLaunchArgument("bin_dir", default_value=os.path.join(ROOT, "target", "release"),
                               description="directory of the Rust executables"),
+        DeclareLaunchArgument("params_file", default_value=os.path.join(HERE, "params", "v2x_graph.yaml"),
+                              description="ROS parameters of the Rust nodes (rcl YAML, node-name keys)"),
         DeclareLaunchArgument("node_args", default_value="", description="more options for every Rust node"),
         DeclareLaunchArgument("with_bridge", default_value="false", description="also run the bridge"),
         DeclareLaunchArgument("seed", default_value="0", description="episode seed (bridge)"),

@@ -75,12 +75,15 @@ def test_the_ros2_launch_file_starts_what_v2x_graph_prints(bin_dir, monkeypatch)
     spec = importlib.util.spec_from_file_location("v2x_graph_launch", ROOT / "launch_scripts" / "v2x_graph.launch.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
+    params = str(ROOT / "launch_scripts" / "params" / "v2x_graph.yaml")
     context = {"vehicles": "2", "mode": "ivd", "bin_dir": str(bin_dir), "node_args": "", "with_bridge": "true",
-               "seed": "3", "bridge_args": ""}
+               "seed": "3", "bridge_args": "", "params_file": params}
     actions = module._processes(context)
     plan = v2x_graph(bin_dir, "--vehicles", "2", "--seed", "3", "--mode", "ivd", "--domain-id", "9",
                      "--bin-dir", str(bin_dir))
-    assert [a.kwargs["cmd"] for a in actions] == [[p["program"], *p["args"]] for p in plan]
+    ros_args = ["--ros-args", "--params-file", params]
+    assert [a.kwargs["cmd"] for a in actions] == [[p["program"], *p["args"], *ros_args] for p in plan[:-1]] + [
+        [plan[-1]["program"], *plan[-1]["args"]]]
     assert [a.kwargs["name"] for a in actions] == [p["name"] for p in plan]
     context["with_bridge"] = "false"
     assert len(module._processes(context)) == len(plan) - 1
