@@ -25,7 +25,7 @@ def test_an_experiment_runs_from_elsewhere_without_env_sh(bin_dir, domain_id, tm
     assert "1 episodes, 0 failed" in done.stdout, done.stdout
     (episode,) = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     assert episode["failure"] is None and not episode["collision"], episode
-    assert episode["cleared_vehicles"] == 2, episode
+    assert sorted(episode["cleared_vehicles"]) == ["cav0", "cav1"], episode
 
 
 def test_graph_gives_its_processes_what_env_sh_sets(bin_dir, tmp_path):

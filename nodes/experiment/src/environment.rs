@@ -257,7 +257,10 @@ mod tests {
                 ("V2X_TEST_NEW".to_owned(), "a b".to_owned())
             ]
         );
-        checkout(&dir, "echo 'env.sh: not set up; run setup.sh first' >&2\nreturn 1\n");
+        checkout(
+            &dir,
+            "echo 'env.sh: not set up; run setup.sh first' >&2\nreturn 1\n",
+        );
         let e = env_sh_changes(&dir).unwrap_err();
         assert_eq!(e.to_string(), "env.sh: not set up; run setup.sh first");
         std::fs::remove_dir_all(dir).unwrap();
@@ -277,9 +280,13 @@ mod tests {
             Some(PathBuf::from("/bin/sh"))
         );
         assert!(check_programs(&[spec("a", "/bin/sh"), spec("b", "sh")], &path).is_ok());
-        let e = check_programs(&[spec("a", "sh"), spec("bridge", "no-such-v2x")], &path)
-            .unwrap_err();
-        assert!(e.to_string().starts_with("cannot start bridge: no no-such-v2x"), "{e}");
+        let e =
+            check_programs(&[spec("a", "sh"), spec("bridge", "no-such-v2x")], &path).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("cannot start bridge: no no-such-v2x"),
+            "{e}"
+        );
         assert!(find_program(Path::new("./no/such"), &path).is_none());
     }
 
