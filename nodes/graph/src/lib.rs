@@ -29,6 +29,7 @@ pub mod health;
 pub mod io;
 pub mod markers;
 pub mod options;
+pub mod params;
 pub mod planner;
 pub mod reasoner;
 pub mod rsu;
