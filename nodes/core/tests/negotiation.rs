@@ -84,7 +84,7 @@ impl Stubborn {
     }
 
     fn other_way(&self, round: u32) -> bool {
-        self.wavers && round % 2 == 0
+        self.wavers && round.is_multiple_of(2)
     }
 }
 
