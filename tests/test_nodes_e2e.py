@@ -74,14 +74,18 @@ def test_the_launcher_stops_everything_on_sigint(tmp_path, domain_id, bin_dir):
          "--domain-id", str(domain_id), "--bin-dir", str(bin_dir), "--log-dir", str(log_dir),
          "--bridge-args", "--time-limit 600 --realtime-factor 1 --sync realtime"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # The processes launch.py starts: what `v2x graph` composes for the same graph.
+    plan = subprocess.run([str(bin_dir / "v2x"), "graph", "--vehicles", "3", "--seed", "0"],
+                          capture_output=True, text=True, check=True)
+    expected = len(json.loads(plan.stdout))
     # Wait until every child runs (one log file each), then interrupt.
     deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and len(list(log_dir.glob("*.log"))) < 7:
+    while time.monotonic() < deadline and len(list(log_dir.glob("*.log"))) < expected:
         time.sleep(0.1)
     time.sleep(2.0)
     children = [int(p) for p in subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True,
                                                text=True).stdout.split()]
-    assert len(children) == 7, children
+    assert len(children) == expected, (children, expected)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 130, err
