@@ -41,12 +41,15 @@ class Filler:
             if name == "boolean":
                 return k % 2 == 0
             if name == "octet":
-                return bytes([(k * 37 + 1) % 256])
+                # Below 128: readers differ on the sign of a lone `byte` (rosbags: int8).
+                return bytes([(k * 37 + 1) % 128])
             if name in ("float", "double"):
                 # Exactly representable in float32 too.
                 return (k + 0.25) * (-1 if k % 2 else 1)
             lo, hi = _INT_RANGES[name]
-            return hi - k if k % 2 == 0 else lo + k + 1
+            # Near the ends, and inside the range however many fields came before.
+            near = k % ((hi - lo) // 2)
+            return hi - near if k % 2 == 0 else lo + near + 1
         if isinstance(t, idl.AbstractString):
             word = _WORDS[k % len(_WORDS)]
             if isinstance(t, idl.BoundedString):

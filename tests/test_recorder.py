@@ -93,7 +93,11 @@ def get_message(type_name: str):
 def expected(value):
     """An rclpy message as plain Python values (field names as in the .msg file)."""
     if hasattr(value, "get_fields_and_field_types"):
-        return {k: expected(getattr(value, k)) for k in value.get_fields_and_field_types()}
+        # A lone `byte` (octet) is a 1-byte bytes in rclpy and an integer in the readers.
+        return {
+            k: ord(getattr(value, k)) if t == "octet" else expected(getattr(value, k))
+            for k, t in value.get_fields_and_field_types().items()
+        }
     if hasattr(value, "tolist"):
         return value.tolist()
     if isinstance(value, (list, tuple)):
